@@ -1,0 +1,5 @@
+import sys
+
+from steerfuse.cli import main
+
+sys.exit(main())

@@ -1,0 +1,69 @@
+"""The `steerfuse` command: argument parsing only.
+
+Each subcommand lives in `steerfuse.commands.<module>`, which exposes
+`add_arguments(parser)` and `run(args) -> int | None`. Those modules import nothing
+heavy at module level, so the CLI starts on the car's base install (no torch).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from steerfuse import __version__
+from steerfuse.errors import SteerfuseError
+
+# name -> (module under steerfuse.commands, one-line help); a dict value nests subcommands.
+COMMANDS: dict[str, tuple[str, str] | dict[str, tuple[str, str]]] = {
+    "bench": {},
+}
+
+
+def _load(module: str):
+    return importlib.import_module(f"steerfuse.commands.{module}")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="steerfuse",
+        description="LiDAR + event-camera steering prediction: bags -> dataset -> models -> ONNX.",
+    )
+    parser.add_argument("--version", action="version", version=f"steerfuse {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for name, entry in COMMANDS.items():
+        if isinstance(entry, dict):
+            if not entry:
+                continue
+            group = sub.add_parser(name, help=f"{name} benchmarks" if name == "bench" else name)
+            inner = group.add_subparsers(dest="subcommand", metavar="WHAT", required=True)
+            for inner_name, (module, help_text) in entry.items():
+                p = inner.add_parser(inner_name, help=help_text, description=help_text)
+                mod = _load(module)
+                mod.add_arguments(p)
+                p.set_defaults(_module=module)
+        else:
+            module, help_text = entry
+            p = sub.add_parser(name, help=help_text, description=help_text)
+            _load(module).add_arguments(p)
+            p.set_defaults(_module=module)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        code = _load(args._module).run(args)
+    except SteerfuseError as exc:
+        print(f"steerfuse {args.command}: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print(f"steerfuse {args.command}: interrupted", file=sys.stderr)
+        return 130
+    return int(code or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

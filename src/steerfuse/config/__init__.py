@@ -1,0 +1,60 @@
+"""`params.yaml` → typed, validated settings: the one place for defaults.
+
+No other module reads `params.yaml`; they receive these objects.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from steerfuse.config.common import Calibration, Camera, Extrinsics, Sequence, Topics
+from steerfuse.config.extract import ExtractParams
+from steerfuse.config.loader import from_mapping, read_yaml
+from steerfuse.config.model import ModelParams
+from steerfuse.config.sim import SimParams
+
+DEFAULT_PARAMS = Path("params.yaml")
+
+
+@dataclass(frozen=True)
+class Paths:
+    """Where pipeline stages read and write, relative to the repository root."""
+
+    bags: str = "data/bags"
+    dataset: str = "data/dataset"
+
+
+@dataclass(frozen=True)
+class Params:
+    paths: Paths = field(default_factory=Paths)
+    topics: Topics = field(default_factory=Topics)
+    calibration: Calibration = field(default_factory=Calibration)
+    sequences: tuple[Sequence, ...] = ()
+    sim: SimParams = field(default_factory=SimParams)
+    extract: ExtractParams = field(default_factory=ExtractParams)
+    model: ModelParams = field(default_factory=ModelParams)
+
+
+def load_params(path: str | Path = DEFAULT_PARAMS, *, missing_ok: bool = False) -> Params:
+    """Read and validate a parameter file; with `missing_ok`, an absent file gives the defaults."""
+    path = Path(path)
+    if missing_ok and not path.exists():
+        return Params()
+    return from_mapping(Params, read_yaml(path), source=str(path))
+
+
+__all__ = [
+    "DEFAULT_PARAMS",
+    "Calibration",
+    "Camera",
+    "ExtractParams",
+    "Extrinsics",
+    "ModelParams",
+    "Params",
+    "Paths",
+    "Sequence",
+    "SimParams",
+    "Topics",
+    "load_params",
+]
