@@ -24,6 +24,9 @@ calibration:
   camera_in_lidar:  # hand-measured pose of the camera in the LiDAR frame
     xyz_m: [0.05, 0.0, 0.06]
     rpy_deg: [0.0, 0.0, 0.0]
+  servo:            # servo = gain * steering_rad + offset
+    gain: -1.1
+    offset: 0.495
 
 # --- sim / sequences: simulator section
 sequences: []

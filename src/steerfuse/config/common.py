@@ -46,9 +46,18 @@ class Extrinsics:
 
 
 @dataclass(frozen=True)
+class Servo:
+    """VESC servo mapping `servo = gain * steering_rad + offset` (ForzaETH NUC2 values)."""
+
+    gain: float = -1.1
+    offset: float = 0.495
+
+
+@dataclass(frozen=True)
 class Calibration:
     camera: Camera = field(default_factory=Camera)
     camera_in_lidar: Extrinsics = field(default_factory=Extrinsics)
+    servo: Servo = field(default_factory=Servo)
 
 
 @dataclass(frozen=True)
