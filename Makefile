@@ -1,0 +1,32 @@
+# Two entry points for a fresh machine: `make run` (whole pipeline) and `make test` (test suite).
+# Each creates the virtualenv .venv and installs steerfuse with everything it needs.
+
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: run test install lint format clean
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[train,dev]'
+	touch $(STAMP)
+
+install: $(STAMP)
+
+run: $(STAMP)
+	. $(BIN)/activate && dvc repro
+
+test: $(STAMP)
+	. $(BIN)/activate && python -m pytest -q
+
+lint: $(STAMP)
+	$(BIN)/ruff format --check src tests && $(BIN)/ruff check src tests
+
+format: $(STAMP)
+	$(BIN)/ruff format src tests && $(BIN)/ruff check --fix src tests
+
+clean:
+	rm -rf $(VENV) .pytest_cache .ruff_cache
