@@ -40,4 +40,12 @@ extract:
 
 # --- model: network section
 model:
-  backbone: efficientnet_b0
+  backbone: efficientnet_b0   # efficientnet_b0 | resnet18 | resnet34 (component ablation)
+  fusion_on: pooled           # pooled (paper: blocks see 1x1 maps) | grid (last feature grid)
+  encoder_dropout: 0.75       # after the stem, every backbone stage and the pooling
+  fusion_dropout: 0.75        # after the fusion block
+  decoder_dropout: 0.5        # between the decoder's linear layers
+  latent_rank: 16             # r of the paper's block (ours)
+  fpn_sensor_dropout: 0.0     # FPN-Fusion sensor dropout on the depth input (0 = off)
+  lidar_weights: null         # optional local torchvision state dict of the backbone
+  event_weights: null

@@ -17,6 +17,7 @@ from steerfuse.errors import SteerfuseError
 
 # name -> (module under steerfuse.commands, one-line help); a dict value nests subcommands.
 COMMANDS: dict[str, tuple[str, str] | dict[str, tuple[str, str]]] = {
+    "models": ("models", "parameter counts and FLOPs of every Table I row beside the paper's"),
     "bench": {},
 }
 

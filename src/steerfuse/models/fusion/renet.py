@@ -1,0 +1,73 @@
+"""RENet's bidirectional fusion (BDF) block (Zhou et al., ICRA 2023).
+
+With a = f_D and b = f_E: a shared multiplicative term, CBAM-style channel gates applied
+across streams, one spatial gate shared by both, per-stream 3x3 conv-BN-ReLU, and a
+3x3 conv-BN-ReLU over [a*b, max(a, b)]. RENet's temporal multi-scale event aggregation
+sits before its encoder, outside this block and outside the paper's count.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor, nn
+
+
+class ChannelGate(nn.Module):
+    """CBAM channel attention: one MLP over the avg- and max-pooled vectors."""
+
+    def __init__(self, channels: int, reduction: int = 16) -> None:
+        super().__init__()
+        self.mlp = nn.Sequential(
+            nn.Linear(channels, channels // reduction),
+            nn.ReLU(),
+            nn.Linear(channels // reduction, channels),
+        )
+
+    def forward(self, x: Tensor) -> Tensor:
+        w = self.mlp(x.mean(dim=(2, 3))) + self.mlp(x.amax(dim=(2, 3)))
+        return x * torch.sigmoid(w)[:, :, None, None]
+
+
+class SpatialGate(nn.Module):
+    """CBAM spatial attention over [max_c x; mean_c x]."""
+
+    def __init__(self, kernel_size: int = 7) -> None:
+        super().__init__()
+        self.conv = nn.Conv2d(2, 1, kernel_size, padding=kernel_size // 2, bias=False)
+        self.norm = nn.BatchNorm2d(1)
+
+    def forward(self, x: Tensor) -> Tensor:
+        stats = torch.cat([x.amax(dim=1, keepdim=True), x.mean(dim=1, keepdim=True)], dim=1)
+        return x * torch.sigmoid(self.norm(self.conv(stats)))
+
+
+def _conv_bn_relu(in_channels: int, out_channels: int) -> nn.Sequential:
+    return nn.Sequential(
+        nn.Conv2d(in_channels, out_channels, 3, padding=1),
+        nn.BatchNorm2d(out_channels),
+        nn.ReLU(),
+    )
+
+
+class BDFFusion(nn.Module):
+    def __init__(self, channels: int) -> None:
+        super().__init__()
+        self.in_d = nn.Conv2d(channels, channels, 1)
+        self.in_e = nn.Conv2d(channels, channels, 1)
+        self.gate_d = ChannelGate(channels)
+        self.gate_e = ChannelGate(channels)
+        self.spatial = SpatialGate()
+        self.out_d = _conv_bn_relu(channels, channels)
+        self.out_e = _conv_bn_relu(channels, channels)
+        self.merge = _conv_bn_relu(2 * channels, channels)
+
+    def forward(self, f_d: Tensor, f_e: Tensor) -> Tensor:
+        a0, b0 = self.in_d(f_d), self.in_e(f_e)
+        m = a0 * b0
+        a1, b1 = a0 + m, b0 + m
+        a2 = a1 + a1 * self.gate_e(b1)
+        b2 = b1 + b1 * self.gate_d(a1)
+        a3 = a2 + a2 * self.spatial(b2)
+        b3 = b2 + b2 * self.spatial(a2)
+        a4, b4 = self.out_d(a3), self.out_e(b3)
+        return self.merge(torch.cat([a4 * b4, torch.maximum(a4, b4)], dim=1))

@@ -1,0 +1,83 @@
+"""SAFusion (Jiang et al., CVPR 2024): align the depth features onto the events, then fuse.
+
+Events are the anchor. A local cost volume and both streams predict offsets for a
+deformable 3x3 conv (torchvision's `deform_conv2d`, exported as ONNX DeformConv) that
+warps f_D; channel then spatial attention re-weight both; a two-conv head fuses them.
+The original's second offset-feature conv (3x3 C->C) is left out: with it the block
+would be 14.75M larger than the paper's count, without it the count matches exactly.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+from torchvision.ops import deform_conv2d
+
+
+def cost_volume(f_e: Tensor, f_d: Tensor, radius: int) -> Tensor:
+    """<f_E(p), f_D(p+d)> / sqrt(C) for every displacement d in a (2r+1)^2 window."""
+    b, c, h, w = f_e.shape
+    k = 2 * radius + 1
+    windows = F.unfold(f_d, k, padding=radius).reshape(b, c, k * k, h * w)
+    anchor = f_e.reshape(b, c, h * w)
+    # (B, HW, 1, C) @ (B, HW, C, k*k): a batched matmul, so flop counters see it
+    cost = anchor.permute(0, 2, 1).unsqueeze(2) @ windows.permute(0, 3, 1, 2)
+    return (cost.squeeze(2) / math.sqrt(c)).permute(0, 2, 1).reshape(b, k * k, h, w)
+
+
+class DeformableAlign(nn.Module):
+    """Offsets from [f_D, f_E, cost]; a deformable 3x3 conv samples f_D at them."""
+
+    def __init__(self, channels: int, radius: int = 5) -> None:
+        super().__init__()
+        self.radius = radius
+        cost_channels = (2 * radius + 1) ** 2
+        self.offset_features = nn.Sequential(
+            nn.Conv2d(2 * channels + cost_channels, channels, 5, padding=2),
+            nn.LeakyReLU(0.1),
+        )
+        # 18 offsets + 9 modulation channels, as the original; the 9 are unused (plain DCN)
+        self.offsets = nn.Conv2d(channels, 27, 3, padding=1)
+        nn.init.zeros_(self.offsets.weight)
+        nn.init.zeros_(self.offsets.bias)
+        self.weight = nn.Parameter(torch.empty(channels, channels, 3, 3))
+        self.bias = nn.Parameter(torch.zeros(channels))
+        nn.init.kaiming_uniform_(self.weight, a=math.sqrt(5))
+
+    def forward(self, f_d: Tensor, f_e: Tensor) -> Tensor:
+        cost = cost_volume(f_e, f_d, self.radius)
+        features = self.offset_features(torch.cat([f_d, f_e, cost], dim=1))
+        offsets = self.offsets(features)[:, :18]
+        return deform_conv2d(f_d, offsets, self.weight, self.bias, padding=(1, 1))
+
+
+class SAFusionFusion(nn.Module):
+    def __init__(self, channels: int, radius: int = 5, reduction: int = 16) -> None:
+        super().__init__()
+        self.align = DeformableAlign(channels, radius)
+        both, hidden = 2 * channels, 2 * channels // reduction
+        self.avg_mlp = nn.Sequential(
+            nn.Conv2d(both, hidden, 1), nn.LeakyReLU(0.1), nn.Conv2d(hidden, both, 1)
+        )
+        self.max_mlp = nn.Sequential(
+            nn.Conv2d(both, hidden, 1), nn.LeakyReLU(0.1), nn.Conv2d(hidden, both, 1)
+        )
+        self.spatial = nn.Conv2d(both, 2, 3, padding=1)
+        self.head = nn.Sequential(
+            nn.Conv2d(both, channels, 3, padding=1),
+            nn.LeakyReLU(0.1),
+            nn.Conv2d(channels, channels, 3, padding=1),
+        )
+
+    def forward(self, f_d: Tensor, f_e: Tensor) -> Tensor:
+        c = f_d.shape[1]
+        x = torch.cat([self.align(f_d, f_e), f_e], dim=1)
+        channel = self.avg_mlp(x.mean(dim=(2, 3), keepdim=True))
+        channel = channel + self.max_mlp(x.amax(dim=(2, 3), keepdim=True))
+        x = x * torch.sigmoid(channel)
+        spatial = torch.sigmoid(self.spatial(x))
+        x = torch.cat([x[:, :c] * spatial[:, 0:1], x[:, c:] * spatial[:, 1:2]], dim=1)
+        return self.head(x)

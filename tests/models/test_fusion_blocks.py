@@ -1,0 +1,185 @@
+"""The fusion blocks: sizes at C = 1280 against the specification, behaviour at small C."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+import torch.nn.functional as F
+
+from steerfuse.models import FUSION_BLOCKS, count_parameters
+from steerfuse.models.fusion import build_block
+from steerfuse.models.fusion.drfuser import LocalSelfAttention
+from steerfuse.models.fusion.ramnet import ConvGRU
+from steerfuse.models.fusion.safusion import DeformableAlign, cost_volume
+from steerfuse.models.reference import BLOCK_PARAMS
+
+C = 1280
+SMALL = 32  # divisible by every block's heads (4, 8) and reductions (16)
+
+
+def _meta_block(name: str, **kwargs):
+    with torch.device("meta"):
+        return build_block(name, C, **kwargs)
+
+
+def test_registry_names():
+    assert set(FUSION_BLOCKS) == {
+        "ours", "concat", "ramnet", "fpn", "efnet", "drfuser", "cmx", "renet", "safusion",
+    }  # fmt: skip
+
+
+@pytest.mark.parametrize("name", sorted(BLOCK_PARAMS))
+def test_block_size_matches_specification(name):
+    assert count_parameters(_meta_block(name)) == BLOCK_PARAMS[name]
+
+
+def test_efnet_size():
+    # 4 bias-free C->C convs + the FFN's two C<->2C linears = 8C^2; two input LayerNorms, the
+    # FFN's LayerNorm, the FFN biases (EFNet's Mlp uses nn.Linear) and 4 temperatures
+    expected = 8 * C * C + 2 * 2 * C + 2 * C + (2 * C + C) + 4
+    n = count_parameters(_meta_block("efnet"))
+    assert n == expected == 13_118_724
+    assert abs(n - 13.11e6) / 13.11e6 < 1e-3  # the specification's "about 13.11M"
+
+
+def test_concat_size():
+    assert count_parameters(_meta_block("concat")) == 2 * C * C + C
+
+
+@pytest.mark.parametrize("rank", [2, 4, 8, 16, 32])
+def test_ours_size_per_rank(rank):
+    expected = 2 * (C * rank + rank) + (2 * rank * rank + rank) + (2 * rank * C + C)
+    assert count_parameters(_meta_block("ours", latent_rank=rank)) == expected
+    block = build_block("ours", SMALL, latent_rank=rank)
+    f = torch.randn(2, SMALL, 3, 4)
+    assert block(f, torch.randn_like(f)).shape == f.shape
+
+
+@pytest.mark.parametrize("name", sorted(FUSION_BLOCKS))
+@pytest.mark.parametrize("grid", [(1, 1), (3, 5)], ids=["pooled", "grid"])
+def test_forward_backward(name, grid):
+    torch.manual_seed(0)
+    block = build_block(name, SMALL, latent_rank=4)
+    f_d = torch.randn(2, SMALL, *grid, requires_grad=True)
+    f_e = torch.randn(2, SMALL, *grid, requires_grad=True)
+    f_s = block(f_d, f_e)
+    assert f_s.shape == f_d.shape
+    assert torch.isfinite(f_s).all()
+    (f_s * torch.randn_like(f_s)).sum().backward()
+    assert f_d.grad.abs().sum() > 0 and f_e.grad.abs().sum() > 0
+    for pname, p in block.named_parameters():
+        assert p.grad is not None and torch.isfinite(p.grad).all(), pname
+    assert any(p.grad.abs().sum() > 0 for p in block.parameters())
+
+
+# the rows' tests export every block but RAMNet's at 1x1 and full width
+@pytest.mark.parametrize(
+    ("name", "grid"),
+    [(name, (3, 5)) for name in sorted(FUSION_BLOCKS)] + [("ramnet", (1, 1))],
+)
+def test_onnx(name, grid, onnx_run, calibrate):
+    torch.manual_seed(0)
+    block = build_block(name, SMALL, latent_rank=4)
+    f_d, f_e = torch.randn(2, SMALL, *grid), torch.randn(2, SMALL, *grid)
+    calibrate(block, torch.randn(4, SMALL, *grid), torch.randn(4, SMALL, *grid))
+    with torch.no_grad():
+        expected = block(f_d, f_e).numpy()
+    assert expected.std() > 1e-3  # a constant output would make the comparison vacuous
+    np.testing.assert_allclose(onnx_run(block, (f_d, f_e)), expected, rtol=1e-4, atol=1e-4)
+
+
+# --- closed-form and slow references ----------------------------------------------------
+
+
+def test_ours_against_closed_form():
+    torch.manual_seed(0)
+    r = 4
+    block = build_block("ours", SMALL, latent_rank=r)
+    f_d, f_e = torch.randn(2, SMALL, 3, 5), torch.randn(2, SMALL, 3, 5)
+
+    def conv(x, layer):
+        return F.conv2d(x, layer.weight, layer.bias)
+
+    r_d, r_e = conv(f_d, block.reduce_d), conv(f_e, block.reduce_e)
+    attn = F.gelu(conv(torch.cat([r_d, r_e], 1), block.gate[0]))
+    expected = conv(torch.cat([attn * r_d, attn * r_e], 1), block.expand)
+    torch.testing.assert_close(block(f_d, f_e), expected)
+
+
+def test_conv_gru_equations():
+    torch.manual_seed(0)
+    gru = ConvGRU(8)
+    assert all(torch.equal(c.bias, torch.zeros(8)) for c in (gru.update, gru.reset, gru.candidate))
+    w = gru.update.weight.reshape(8, -1)
+    torch.testing.assert_close(w @ w.T, torch.eye(8), atol=1e-5, rtol=0)  # orthogonal rows
+    x, h = torch.randn(1, 8, 4, 4), torch.randn(1, 8, 4, 4)
+    z = torch.sigmoid(F.conv2d(torch.cat([x, h], 1), gru.update.weight, padding=2))
+    q = torch.sigmoid(F.conv2d(torch.cat([x, h], 1), gru.reset.weight, padding=2))
+    n = torch.tanh(F.conv2d(torch.cat([x, q * h], 1), gru.candidate.weight, padding=2))
+    torch.testing.assert_close(gru(x, h), (1 - z) * h + z * n)
+
+
+def test_ramnet_state_order_and_carry():
+    torch.manual_seed(0)
+    block = build_block("ramnet", 8)
+    f_d, f_e = torch.randn(1, 8, 2, 3), torch.randn(1, 8, 2, 3)
+    h1 = block.gru_e(f_e, torch.zeros_like(f_e))
+    torch.testing.assert_close(block(f_d, f_e), block.gru_d(f_d, h1))
+    carried = torch.randn_like(f_e)
+    torch.testing.assert_close(
+        block(f_d, f_e, carried), block.gru_d(f_d, block.gru_e(f_e, carried))
+    )
+
+
+def test_local_self_attention_against_loop():
+    torch.manual_seed(0)
+    c, k = 6, 3
+    sa = LocalSelfAttention(c, k)
+    x = torch.randn(1, c, 4, 5)
+    q = F.conv2d(x, sa.query.weight)[0]
+    keys = F.conv2d(F.pad(x, [1] * 4), sa.key.weight)[0]
+    values = F.conv2d(F.pad(x, [1] * 4), sa.value.weight)[0]
+    out = torch.zeros(c, 4, 5)
+    for ch in range(c):
+        for i in range(4):
+            for j in range(5):
+                logits, vals = [], []
+                for di in range(k):
+                    for dj in range(k):
+                        rel = sa.rel_rows[ch, di] if ch < c // 2 else sa.rel_cols[ch - c // 2, dj]
+                        logits.append(q[ch, i, j] * (keys[ch, i + di, j + dj] + rel))
+                        vals.append(values[ch, i + di, j + dj])
+                weights = torch.softmax(torch.stack(logits), 0)
+                out[ch, i, j] = (weights * torch.stack(vals)).sum()
+    torch.testing.assert_close(sa(x)[0], out)
+
+
+def test_cost_volume_against_loop():
+    torch.manual_seed(0)
+    c, h, w, radius = 5, 3, 4, 2
+    f_e, f_d = torch.randn(1, c, h, w), torch.randn(1, c, h, w)
+    cost = cost_volume(f_e, f_d, radius)
+    k = 2 * radius + 1
+    assert cost.shape == (1, k * k, h, w)
+    for dy in range(k):
+        for dx in range(k):
+            for y in range(h):
+                for x in range(w):
+                    yy, xx = y + dy - radius, x + dx - radius
+                    inside = 0 <= yy < h and 0 <= xx < w
+                    want = (f_e[0, :, y, x] @ f_d[0, :, yy, xx]) / math.sqrt(c) if inside else 0.0
+                    torch.testing.assert_close(cost[0, dy * k + dx, y, x], torch.as_tensor(want))
+
+
+def test_deformable_align_starts_as_plain_conv():
+    torch.manual_seed(0)
+    align = DeformableAlign(8, radius=1)
+    f_d, f_e = torch.randn(2, 8, 4, 5), torch.randn(2, 8, 4, 5)
+    expected = F.conv2d(f_d, align.weight, align.bias, padding=1)  # zero-initialised offsets
+    torch.testing.assert_close(align(f_d, f_e), expected, atol=1e-5, rtol=1e-5)
+    with torch.no_grad():
+        align.offsets.bias[:18] = 0.5  # every tap moved by half a pixel
+    assert not torch.allclose(align(f_d, f_e), expected, atol=1e-3)
