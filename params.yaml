@@ -29,14 +29,159 @@ calibration:
     offset: 0.495
 
 # --- sim / sequences: simulator section
-sequences: []
+sequences:           # the default dataset: one simulated bag per entry (seed -> identical bytes)
+  - {name: seq01_oval, split: train, seed: 101, duration_s: 10.0, track: oval}
+  - {name: seq02_lshape, split: train, seed: 102, duration_s: 10.0, track: lshape}
+  - {name: seq03_random, split: train, seed: 103, duration_s: 10.0, track: random}
+  - {name: seq04_chicane, split: train, seed: 104, duration_s: 10.0, track: chicane}
+  - {name: seq05_random, split: train, seed: 105, duration_s: 10.0, track: random}
+  - {name: seq06_hall, split: test, seed: 106, duration_s: 10.0, track: hall}
+  - {name: seq07_random, split: test, seed: 107, duration_s: 10.0, track: random}
 
+# simulator: world, car, controller, sensors, drivers (defaults and sources in steerfuse/config/sim.py)
 sim:
-  format: ros1
+  world:
+    track_width_m: 2.2
+    wall_height_m: 0.3
+    centerline_spacing_m: 0.05
+    wall_tolerance_m: 0.002
+    random_radius_m: [4.5, 8.0]
+    random_min_curve_radius_m: 1.5
+    random_clearance_m: 0.6
+    room_margin_m: 4.0
+    room_height_m: 3.5
+  textures:
+    floor_texel_m: 0.005
+    floor_tile_px: 2048
+    floor_mean: 0.3
+    floor_contrast: 0.1
+    floor_joint_spacing_m: 0.6
+    floor_joint_darkening: 0.25
+    wall_texel_m: 0.005
+    wall_mean: 0.55
+    wall_contrast: 0.2
+    wall_panel_length_m: [0.4, 1.6]
+    wall_panel_contrast: 0.35
+    wall_edge_darkening: 0.4
+    room_texel_m: 0.02
+    room_mean: 0.45
+    room_contrast: 0.25
+    room_objects_per_m: 0.6
+    ceiling_intensity: 0.85
+  vehicle:
+    wheelbase_m: 0.3302
+    max_steering_rad: 0.4189
+    max_steering_rate_rad_s: 3.2
+    max_accel_m_s2: 4.0
+    max_decel_m_s2: 6.0
+    physics_dt_s: 0.001
+    lidar_xyz_m: [0.275, 0.0, 0.12]
+  controller:
+    rate_hz: 50.0
+    lookahead_min_m: 0.8
+    lookahead_gain_s: 0.25
+    lookahead_max_m: 2.0
+    max_speed_m_s: 3.0
+    max_lateral_accel_m_s2: 3.0
+    profile_accel_m_s2: 2.5
+    profile_decel_m_s2: 4.0
+    localisation_sigma_m: 0.02
+    localisation_sigma_rad: 0.01
+    localisation_tau_s: 0.3
+    steering_noise_rad: 0.003
+    speed_noise_m_s: 0.02
+    idle_start_s: 1.0
+    idle_end_s: 1.0
+  lidar:
+    rate_hz: 40.0
+    angle_min_rad: -2.356194496154785
+    angle_max_rad: 2.356194496154785
+    angle_increment_rad: 0.004363323096185923
+    steps_per_revolution: 1440
+    scan_time_s: 0.025
+    range_min_m: 0.02
+    range_max_m: 30.0
+    usable_range_m: 10.0
+    range_noise_m: 0.01
+    latency_s: 0.002
+  renderer:
+    max_px_per_render: 1.0
+    min_render_interval_s: 2.0e-05
+    max_render_interval_s: 0.005
+    bands: 4
+    worker_bands: [3]
+    flow_grid_step_px: 8
+    margin_px: 2
+  events:
+    contrast_threshold_on: 0.2
+    contrast_threshold_off: 0.2
+    threshold_sigma: 0.03
+    min_threshold: 0.01
+    refractory_s: 0.0005
+    leak_rate_hz: 0.1
+    shot_noise_rate_hz: 0.0
+    log_eps: 0.001
+  davis:
+    packet_interval_us: 10000
+    packet_max_events: 8192
+    streaming_rate_hz: 30.0
+    usb_latency_s: 0.001
+  camera_error:
+    rotation_deg: 1.0
+    translation_m: 0.01
+    seed: 0
+  timing:
+    start_time_s: 1700000000.0
+    transport_latency_s: 0.0005
+    vesc_latency_s: 0.001
+    odom_speed_noise_m_s: 0.02
+    servo_min: 0.15
+    servo_max: 0.85
+  publishers:
+    scan_node: /urg_node
+    dvs_node: /dvs/davis_ros_driver
+    controller_node: /controller_manager
+    vesc_node: /vesc/vesc_driver_node
+    odom_node: /vesc/vesc_to_odom_node
+    laser_frame: laser
+    events_frame: ''
+    camera_info_frame: ''
+    ackermann_frame: base_link
+    odom_frame: odom
+    base_frame: base_link
+  output:
+    format: ros1
+    storage: sqlite3
+    ros1_chunk_bytes: 786432
 
 # --- extract: extraction section
 extract:
-  downscale: 1
+  downscale: 1                # sum counts over NxN blocks (346x260 -> 173x130 at 2; partial last block)
+  workers: 2                  # processes streaming the bags (capped by the CPU count)
+  events:
+    representation: counts_time   # counts_time (on, off, time surface) | counts | time_bins
+    time_bins: 3                  # sub-windows of time_bins (2 x time_bins channels)
+    dtype: uint8                  # uint8 | uint16; counts saturate at the maximum (reported)
+  depth:
+    view: camera              # camera (projected into the event camera) | bev (bird's-eye view)
+    max_range_m: 10.0         # UST-10LX usable range; farther returns count as none
+    min_depth_m: 0.05         # points closer to / behind the camera plane are dropped
+    fov_margin: 0.05          # off-axis margin beyond the image border kept before distortion
+    bev_range_m: 10.0         # bird's-eye view: metres ahead over the image height
+  pairing:
+    target_tolerance_s: 0.05  # steering command nearest the second scan, dropped beyond this
+    steering_source: auto     # auto (Ackermann, else servo) | ackermann | servo
+    reorder_horizon_s: 0.25   # a window closes once the bag clock is this far past its end
+    max_empty_window_fraction: 0.5  # more empty windows than this: wrong topic or clock (fatal)
+  cleansing:
+    enabled: true
+    speed_source: auto        # auto (odometry, else commanded speed) | odom | command
+    speed_threshold_mps: 0.3
+    trim_start_s: 0.5         # also dropped after the car first moves
+    trim_end_s: 0.5           # also dropped before the car last moves
+  splits:
+    val_fraction: 0.15        # last part of every training bag (never of a test bag)
+    val_gap_pairs: 1          # dropped between train and val (consecutive pairs share a scan)
 
 # --- model: network section
 model:

@@ -18,7 +18,14 @@ from steerfuse.errors import SteerfuseError
 # name -> (module under steerfuse.commands, one-line help); a dict value nests subcommands.
 COMMANDS: dict[str, tuple[str, str] | dict[str, tuple[str, str]]] = {
     "models": ("models", "parameter counts and FLOPs of every Table I row beside the paper's"),
-    "bench": {},
+    "simulate": ("simulate", "write one simulated recording (ROS1 bag or ROS2 folder) like the car's"),
+    "extract": ("extract", "bags -> the paired dataset (depth maps, event frames, steering)"),
+    "inspect": ("inspect", "summary of a dataset's manifest, or the topics of a bag"),
+    "preview": ("preview", "draw a few pairs of a dataset into a PNG"),
+    "bench": {
+        "simulate": ("bench_simulate", "simulator speed (sim-s per wall-s), event rate and peak memory"),
+        "extract": ("bench_extract", "event decoding + windowing + accumulation speed and memory"),
+    },
 }
 
 

@@ -10,8 +10,9 @@ from pathlib import Path
 
 from steerfuse.config.common import Calibration, Camera, Extrinsics, Sequence, Topics
 from steerfuse.config.extract import ExtractParams
-from steerfuse.config.loader import from_mapping, read_yaml
+from steerfuse.config.loader import from_mapping
 from steerfuse.config.model import ModelParams
+from steerfuse.config.overlay import read_params_mapping
 from steerfuse.config.sim import SimParams
 
 DEFAULT_PARAMS = Path("params.yaml")
@@ -37,11 +38,14 @@ class Params:
 
 
 def load_params(path: str | Path = DEFAULT_PARAMS, *, missing_ok: bool = False) -> Params:
-    """Read and validate a parameter file; with `missing_ok`, an absent file gives the defaults."""
+    """Read and validate a parameter file; with `missing_ok`, an absent file gives the defaults.
+
+    A profile that `extends` another file is applied on top of it (see config/overlay.py).
+    """
     path = Path(path)
     if missing_ok and not path.exists():
         return Params()
-    return from_mapping(Params, read_yaml(path), source=str(path))
+    return from_mapping(Params, read_params_mapping(path), source=str(path))
 
 
 __all__ = [

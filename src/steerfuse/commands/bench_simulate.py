@@ -1,0 +1,83 @@
+"""`steerfuse bench simulate`: recording speed, event rate and peak memory of the simulator."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--duration", type=float, default=20.0, metavar="S", help="recording length (default 20)"
+    )
+    parser.add_argument("--track", default="oval", metavar="NAME", help="track (default oval)")
+    parser.add_argument("--seed", type=int, default=0, metavar="N")
+    parser.add_argument("--format", choices=["ros1", "ros2"], default="ros1")
+    parser.add_argument(
+        "--params",
+        default="params.yaml",
+        metavar="FILE",
+        help="parameter file (default: params.yaml)",
+    )
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def run(args: argparse.Namespace) -> int:
+    import json
+    import resource
+    import tempfile
+    import time
+    from pathlib import Path
+
+    import cv2
+
+    from steerfuse.config import DEFAULT_PARAMS, load_params
+    from steerfuse.errors import SteerfuseError
+    from steerfuse.sim.recorder import record
+    from steerfuse.sim.track import track_names
+
+    if not args.duration > 0:
+        raise SteerfuseError(f"--duration must be positive, got {args.duration}")
+    if args.track not in track_names():
+        raise SteerfuseError(f"unknown track {args.track!r} (known: {', '.join(track_names())})")
+    params = load_params(args.params, missing_ok=args.params == str(DEFAULT_PARAMS))
+    cv2.setNumThreads(0)
+    cam = params.calibration.camera
+    with tempfile.TemporaryDirectory(prefix="steerfuse-bench-") as tmp:
+        out = Path(tmp) / ("bench.bag" if args.format == "ros1" else "bench")
+        cpu0 = time.process_time()
+        stats = record(
+            params,
+            out,
+            seed=args.seed,
+            duration_s=args.duration,
+            track=args.track,
+            flavour=args.format,
+        )
+        cpu = time.process_time() - cpu0
+        size = sum(f.stat().st_size for f in out.rglob("*")) if out.is_dir() else out.stat().st_size
+    peak_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    worker_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss  # the camera worker, joined
+    result = {
+        "resolution": f"{cam.width}x{cam.height}",
+        "track": args.track,
+        "format": args.format,
+        "duration_s": args.duration,
+        "driving_s": round(stats.driving_s, 2),
+        "wall_s": round(stats.wall_s, 2),
+        "cpu_s": round(cpu, 2),
+        "sim_s_per_wall_s": round(args.duration / stats.wall_s, 3),
+        "events": stats.events,
+        "events_per_s": round(stats.events / args.duration),
+        "events_per_driving_s": round(stats.events / stats.driving_s) if stats.driving_s else 0,
+        "renders_per_s": round(stats.renders / args.duration),
+        "bag_mb": round(size / 1e6, 1),
+        "peak_rss_mb": round(peak_kb / 1024, 1),
+        "worker_peak_rss_mb": round(worker_kb / 1024, 1),
+        "messages": stats.messages,
+    }
+    if args.json:
+        print(json.dumps(result))
+    else:
+        for key, value in result.items():
+            print(f"{key:>22}: {value}")
+    return 0

@@ -1,0 +1,105 @@
+"""`steerfuse simulate`: one recording of the simulated car, as `rosbag record` writes it."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--out", required=True, metavar="PATH", help="a .bag file (ros1) or a folder (ros2)"
+    )
+    parser.add_argument("--seed", type=int, metavar="N", help="world seed: same seed, same bytes")
+    parser.add_argument(
+        "--duration", type=float, metavar="SECONDS", help="recording length, idle seconds included"
+    )
+    parser.add_argument(
+        "--track", metavar="NAME", help="a named layout or 'random' (default: random)"
+    )
+    parser.add_argument(
+        "--sequence",
+        metavar="NAME",
+        help="take seed, duration and track from this entry of `sequences`",
+    )
+    parser.add_argument("--format", choices=["ros1", "ros2"], help="default: sim.output.format")
+    parser.add_argument(
+        "--storage", choices=["sqlite3", "mcap"], help="ROS2 storage (default: sim.output.storage)"
+    )
+    parser.add_argument(
+        "--params",
+        default="params.yaml",
+        metavar="FILE",
+        help="parameter file (default: params.yaml)",
+    )
+    parser.add_argument("--force", action="store_true", help="replace an existing output")
+
+
+def run(args: argparse.Namespace) -> int:
+    import math
+    import signal
+    import sys
+    from pathlib import Path
+
+    from steerfuse.config import DEFAULT_PARAMS, load_params
+    from steerfuse.errors import SteerfuseError
+    from steerfuse.sim.track import track_names
+
+    params = load_params(args.params, missing_ok=args.params == str(DEFAULT_PARAMS))
+    seed, duration, track = args.seed, args.duration, args.track
+    if args.sequence is not None:
+        match = [s for s in params.sequences if s.name == args.sequence]
+        if not match:
+            known = ", ".join(s.name for s in params.sequences) or "none"
+            raise SteerfuseError(
+                f"unknown sequence {args.sequence!r} (known: {known})", file=args.params
+            )
+        seq = match[0]
+        seed = seq.seed if seed is None else seed
+        duration = seq.duration_s if duration is None else duration
+        track = seq.track if track is None else track
+    if seed is None or duration is None:
+        raise SteerfuseError("give --seed and --duration (or --sequence NAME)")
+    track = track or "random"
+    if not math.isfinite(duration) or duration <= 0:
+        raise SteerfuseError(f"--duration must be a positive number of seconds, got {duration}")
+    if track not in track_names():
+        raise SteerfuseError(f"unknown track {track!r} (known: {', '.join(track_names())})")
+    out = Path(args.out)
+    flavour = args.format or params.sim.output.format
+    storage = args.storage or params.sim.output.storage
+    if flavour == "ros1" and out.suffix != ".bag":
+        raise SteerfuseError(
+            "a ROS1 recording is a .bag file; give --out NAME.bag or --format ros2", file=str(out)
+        )
+    if flavour == "ros2" and out.suffix == ".bag":
+        raise SteerfuseError("a ROS2 recording is a folder; give --out without .bag", file=str(out))
+    if (out.exists() or out.is_symlink()) and not args.force:
+        raise SteerfuseError("output exists (use --force to replace it)", file=str(out))
+
+    import cv2
+
+    from steerfuse.bags.writer import staged_bag
+    from steerfuse.sim.recorder import record
+
+    cv2.setNumThreads(0)  # small images: OpenCV's thread pool costs more than it gains here
+    # a terminated run unwinds like an interrupted one, so the partial output is removed
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
+    try:
+        with staged_bag(out, flavour) as tmp:
+            stats = record(
+                params,
+                tmp,
+                seed=seed,
+                duration_s=duration,
+                track=track,
+                flavour=flavour,
+                storage=storage,
+            )
+    except OSError as exc:
+        raise SteerfuseError(f"cannot write ({exc.strerror or exc})", file=str(out)) from None
+    size = sum(f.stat().st_size for f in out.rglob("*")) if out.is_dir() else out.stat().st_size
+    print(
+        f"{out}: {duration:g}s on {track} (seed {seed}), {stats.events / 1e6:.1f}M events, "
+        f"{size / 1e6:.1f} MB in {stats.wall_s:.1f}s ({duration / stats.wall_s:.2f} sim-s/s)"
+    )
+    return 0

@@ -1,0 +1,304 @@
+"""First pass over a bag: everything except the events, to decide which pairs exist.
+
+Reads the scan stamps and geometry, the camera calibration, the steering commands and the
+speed. From these it makes the candidate pairs (scan k, scan k+1), finds each pair's
+target, cleanses the idle start and end, and records why each dropped pair was dropped.
+Memory is a few numbers per message; scan ranges are read again in the second pass.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from steerfuse.bags import types as T
+from steerfuse.bags.event_packet import (
+    SUPPORTED_ENCODINGS,
+    EventPacketError,
+    event_packet_size,
+)
+from steerfuse.bags.events import EventDecodeError, decode_event_array
+from steerfuse.bags.reader import Bag
+from steerfuse.config import Params
+from steerfuse.data.cleansing import active_span, idle_masks
+from steerfuse.data.targets import ackermann_to_deg, nearest, servo_to_deg
+from steerfuse.data.topics import ResolvedTopics, resolve_topics
+from steerfuse.errors import SteerfuseError
+from steerfuse.preprocess.depth import CameraModel, ScanGeometry
+from steerfuse.preprocess.geometry import camera_matrix, lidar_to_optical
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class BagPlan:
+    path: str
+    name: str
+    role: str  # "train" or "test"
+    flavour: str
+    topics: ResolvedTopics
+    scan_stamps: np.ndarray  # (n_scans,) int64, header stamps (bag time where zero)
+    scan_geometry: ScanGeometry
+    beams: int
+    camera: CameraModel
+    calibration_source: str  # "camera_info" or "params"
+    clock_offset_ns: int  # median(bag time - stamp) of the scans
+    targets_deg: np.ndarray  # (n_pairs,) NaN where no command within tolerance
+    target_gap_ns: np.ndarray  # (n_pairs,)
+    drop: dict[str, np.ndarray]  # reason -> mask over candidate pairs
+    kept: np.ndarray  # candidate pair indices kept (ascending)
+    speed_source: str
+    notes: list[str] = field(default_factory=list)
+    counts: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def n_pairs(self) -> int:
+        return len(self.scan_stamps) - 1
+
+
+def _note(notes: list[str], path: str, text: str) -> None:
+    notes.append(text)
+    log.warning("%s: %s", path, text)
+
+
+def _stamp_ns(header, bag_time_ns: int) -> tuple[int, bool]:
+    t = int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+    return (t, False) if t != 0 else (bag_time_ns, True)
+
+
+def _camera_from_info(msg) -> tuple[int, int, np.ndarray, np.ndarray] | None:
+    k = np.asarray(getattr(msg, "K", getattr(msg, "k", None)), np.float64).reshape(3, 3)
+    d = np.asarray(getattr(msg, "D", getattr(msg, "d", ())), np.float64).ravel()
+    if k[0, 0] <= 0 or k[1, 1] <= 0 or msg.width == 0 or msg.height == 0:
+        return None  # an uncalibrated driver publishes zeros
+    if len(d) not in (0, 4, 5, 8, 12, 14):
+        return None
+    return int(msg.width), int(msg.height), k, d if len(d) else np.zeros(5)
+
+
+def _event_size(bag: Bag, topic: str, msgtype: str) -> tuple[int, int]:
+    first = bag.first_message(topic)
+    if first is None:
+        return 0, 0
+    time_ns, raw = first
+    try:
+        if msgtype == T.EVENT_PACKET:
+            width, height, encoding = event_packet_size(raw, bag.flavour)
+            if encoding not in SUPPORTED_ENCODINGS:
+                raise EventPacketError(
+                    f"EventPacket encoding {encoding!r} is not supported "
+                    f"(supported: {', '.join(SUPPORTED_ENCODINGS)})"
+                )
+            return width, height
+        ev = decode_event_array(raw, bag.flavour)
+    except (EventDecodeError, EventPacketError) as exc:
+        raise SteerfuseError(str(exc), file=str(bag.path), topic=topic, time_ns=time_ns) from None
+    except Exception as exc:  # rosbags failing on a malformed EventPacket
+        raise SteerfuseError(
+            f"cannot decode {msgtype}: {exc}", file=str(bag.path), topic=topic, time_ns=time_ns
+        ) from None
+    return ev.width, ev.height
+
+
+def plan_bag(bag: Bag, name: str, role: str, params: Params) -> BagPlan:
+    """Read everything but the events of `bag` and decide its pairs (see module doc)."""
+    ex = params.extract
+    topics = resolve_topics(bag, params.topics, ex.pairing.steering_source)
+    notes = list(bag.notes) + topics.notes
+    path = str(bag.path)
+    role_of = {t: r for r, t in topics.roles.items() if t is not None and r != "events"}
+    stamps: list[int] = []
+    bag_times: list[int] = []
+    zero_stamps = 0
+    geometry: ScanGeometry | None = None
+    beams = 0
+    info = None
+    ack_t: list[int] = []
+    ack_steer: list[float] = []
+    ack_speed: list[float] = []
+    servo_t: list[int] = []
+    servo_val: list[float] = []
+    odom_t: list[int] = []
+    odom_v: list[float] = []
+    for topic, time_ns, raw in bag.messages(sorted(role_of)):
+        kind = role_of[topic]
+        msg = bag.deserialize(raw, topics.types[kind], topic=topic, time_ns=time_ns)
+        if kind == "scan":
+            t, zero = _stamp_ns(msg.header, time_ns)
+            zero_stamps += zero
+            if stamps and t <= stamps[-1]:
+                raise SteerfuseError(
+                    f"scan stamps go backwards or repeat ({stamps[-1] / 1e9:.6f}s, then "
+                    f"{t / 1e9:.6f}s)",
+                    file=path,
+                    topic=topic,
+                    time_ns=time_ns,
+                )
+            g = ScanGeometry(
+                float(msg.angle_min),
+                float(msg.angle_increment),
+                float(msg.range_min),
+                float(msg.range_max),
+            )
+            n = len(msg.ranges)
+            if geometry is None:
+                if n == 0 or not math.isfinite(g.angle_increment) or g.angle_increment == 0:
+                    raise SteerfuseError(
+                        f"scan has {n} beams and angle_increment {g.angle_increment}",
+                        file=path,
+                        topic=topic,
+                        time_ns=time_ns,
+                    )
+                geometry, beams = g, n
+            elif n != beams or not np.allclose(
+                [g.angle_min, g.angle_increment], [geometry.angle_min, geometry.angle_increment]
+            ):
+                raise SteerfuseError(
+                    f"scan geometry changes mid-bag ({beams} beams from "
+                    f"{geometry.angle_min:.4f} rad, then {n} from {g.angle_min:.4f})",
+                    file=path,
+                    topic=topic,
+                    time_ns=time_ns,
+                )
+            stamps.append(t)
+            bag_times.append(time_ns)
+        elif kind == "camera_info":
+            if info is None:
+                info = _camera_from_info(msg) or False
+        elif kind == "ackermann":
+            t, _ = _stamp_ns(msg.header, time_ns)
+            ack_t.append(t)
+            ack_steer.append(float(msg.drive.steering_angle))
+            ack_speed.append(float(msg.drive.speed))
+        elif kind == "servo":
+            servo_t.append(time_ns)  # std_msgs/Float64 has no header
+            servo_val.append(float(msg.data))
+        elif kind == "odom":
+            t, _ = _stamp_ns(msg.header, time_ns)
+            odom_t.append(t)
+            lin = msg.twist.twist.linear
+            odom_v.append(math.hypot(float(lin.x), float(lin.y)))
+
+    scan_topic = topics.roles["scan"]
+    if len(stamps) < 2:
+        raise SteerfuseError(
+            f"{len(stamps)} scan(s) in the bag, a pair needs two", file=path, topic=scan_topic
+        )
+    assert geometry is not None
+    scan_stamps = np.asarray(stamps, np.int64)
+    if zero_stamps:
+        _note(notes, path, f"{zero_stamps} scans had a zero header stamp: bag time used")
+
+    # camera: K/D from CameraInfo when present, R|t always the nominal pose from params
+    cam = params.calibration.camera
+    if info:
+        width, height, k, d = info
+        source = "camera_info"
+    else:
+        width, height = cam.width, cam.height
+        k, d = camera_matrix(cam.fx, cam.fy, cam.cx, cam.cy), np.asarray(cam.distortion)
+        source = "params"
+        if info is False:
+            _note(notes, path, "camera_info holds no calibration (zeros): calibration.camera used")
+    ev_topic = topics.roles["events"]
+    ev_w, ev_h = _event_size(bag, ev_topic, topics.types["events"])
+    if ev_w and ev_h and (ev_w, ev_h) != (width, height):
+        raise SteerfuseError(
+            f"events are {ev_w}x{ev_h} but the camera calibration ({source}) is "
+            f"{width}x{height}: set calibration.camera for this sensor",
+            file=path,
+            topic=ev_topic,
+        )
+    pose = params.calibration.camera_in_lidar
+    rot, trans = lidar_to_optical(pose.xyz_m, pose.rpy_deg)
+    camera = CameraModel(width, height, k, d, rot, trans)
+
+    # targets: the command nearest the second scan of each pair
+    n_pairs = len(scan_stamps) - 1
+    second = scan_stamps[1:]
+    first = scan_stamps[:-1]
+    if topics.steering == "ackermann":
+        cmd_t = np.asarray(ack_t, np.int64)
+        steer_deg = ackermann_to_deg(ack_steer)
+    else:
+        servo = params.calibration.servo
+        cmd_t = np.asarray(servo_t, np.int64)
+        steer_deg = servo_to_deg(servo_val, servo.gain, servo.offset)
+    if len(cmd_t) == 0:
+        steer_topic = topics.roles[topics.steering]
+        raise SteerfuseError("no steering command in the bag", file=path, topic=steer_topic)
+    tol = round(ex.pairing.target_tolerance_s * 1e9)
+    targets, found, gap = nearest(cmd_t, steer_deg, second, tol)
+
+    # cleansing: odometry speed, else the commanded speed
+    cl = ex.cleansing
+    speed_source = "none"
+    idle_start = np.zeros(n_pairs, bool)
+    idle_end = np.zeros(n_pairs, bool)
+    span = None
+    if cl.enabled:
+        if odom_t and cl.speed_source in ("auto", "odom"):
+            speed_source, sp_t, sp_v = "odom", odom_t, odom_v
+        elif ack_speed and cl.speed_source in ("auto", "command"):
+            speed_source, sp_t, sp_v = "command", ack_t, ack_speed
+        else:
+            sp_t = None
+        if cl.speed_source == "odom" and speed_source != "odom":
+            raise SteerfuseError(
+                "cleansing.speed_source is odom but the bag has no odometry",
+                file=path,
+                topic=params.topics.odom,
+            )
+        if sp_t is not None:
+            span = active_span(
+                np.asarray(sp_t), sp_v, cl.speed_threshold_mps, cl.trim_start_s, cl.trim_end_s
+            )
+            idle_start, idle_end = idle_masks(first, second, span)
+        else:
+            speed_source = "none"
+            _note(notes, path, "no odometry and no commanded speed: idle start/end not cleansed")
+    no_target = ~found & ~idle_start & ~idle_end
+    drop = {"idle_start": idle_start, "idle_end": idle_end, "no_target": no_target}
+    kept = np.flatnonzero(~(idle_start | idle_end | no_target))
+    if len(kept) == 0:
+        if span is not None and not span.moving:
+            why = f"the {speed_source} speed never reaches cleansing.speed_threshold_mps"
+        elif span is not None and (idle_start | idle_end).all():
+            moving_s = (span.end_ns - span.start_ns) / 1e9 + cl.trim_start_s + cl.trim_end_s
+            why = (
+                f"the car moves for {moving_s:.2f} s, no longer than cleansing.trim_start_s + "
+                "trim_end_s"
+            )
+        else:
+            why = "no steering command within pairing.target_tolerance_s of any scan"
+        raise SteerfuseError(f"no pair left of {n_pairs} ({why})", file=path, topic=scan_topic)
+    offset = int(np.median(np.asarray(bag_times, np.int64) - scan_stamps))
+    return BagPlan(
+        path=path,
+        name=name,
+        role=role,
+        flavour=bag.flavour,
+        topics=topics,
+        scan_stamps=scan_stamps,
+        scan_geometry=geometry,
+        beams=beams,
+        camera=camera,
+        calibration_source=source,
+        clock_offset_ns=offset,
+        targets_deg=targets,
+        target_gap_ns=gap,
+        drop=drop,
+        kept=kept,
+        speed_source=speed_source,
+        notes=notes,
+        counts={
+            "scans": len(scan_stamps),
+            "candidate_pairs": n_pairs,
+            "steering_commands": len(cmd_t),
+            "odometry_messages": len(odom_t),
+            "zero_stamps": zero_stamps,
+        },
+    )

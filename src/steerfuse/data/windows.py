@@ -1,0 +1,270 @@
+"""Streaming assignment of event packets to the windows between consecutive scans.
+
+Window k holds the events with t_k <= t < t_k+1 (event timestamps, scan header stamps).
+A packet that straddles scan stamps is split; an empty packet changes nothing. Bag-time
+order is not stamp order across topics, so window k stays open until the bag clock
+(mapped onto the stamp clock) has passed t_k+1 by a horizon; an event arriving for a
+closed window is counted as late and dropped. Only open windows hold an accumulator, so
+memory depends on the horizon, never on the bag's length.
+
+A splitter may own only a range of windows (one worker's share of a bag): events of other
+windows are ignored, so that workers reading overlapping stretches count each event once.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from steerfuse.bags.events import Events
+from steerfuse.preprocess.events import EventAccumulator, EventFrameSpec, event_index, in_bounds
+
+
+@dataclass
+class WindowCounters:
+    used: int = 0  # accumulated into a kept window
+    in_dropped_pairs: int = 0  # inside a window whose pair was dropped (idle, no target)
+    outside_scans: int = 0  # before the first or after the last scan
+    late: int = 0  # arrived after their window was closed (raise reorder_horizon_s)
+    off_sensor: int = 0  # x >= width or y >= height
+    unsorted_packets: int = 0  # packets whose events were not in time order
+    packets: int = 0
+    empty_packets: int = 0
+    t_min_ns: int | None = None
+    t_max_ns: int | None = None
+
+    @property
+    def events(self) -> int:
+        """All events counted (each in exactly one of the categories above)."""
+        return self.used + self.in_dropped_pairs + self.outside_scans + self.late + self.off_sensor
+
+    def as_dict(self) -> dict:
+        return {"events": self.events, **self.__dict__}
+
+    def merge(self, other: WindowCounters) -> None:
+        for name, value in other.__dict__.items():
+            mine = getattr(self, name)
+            if name == "t_min_ns":
+                value = value if mine is None else mine if value is None else min(mine, value)
+            elif name == "t_max_ns":
+                value = value if mine is None else mine if value is None else max(mine, value)
+            else:
+                value = mine + value
+            setattr(self, name, value)
+
+
+@dataclass
+class ClosedWindow:
+    k: int
+    frame: np.ndarray
+    saturated: int
+    n_events: int
+
+
+@dataclass
+class WindowSplitter:
+    """Splits packets into the windows of `bounds` (scan stamps) that `wanted` marks."""
+
+    bounds: np.ndarray  # (n_scans,) strictly increasing int64
+    wanted: np.ndarray  # (n_scans - 1,) bool: windows whose pair is kept
+    spec: EventFrameSpec
+    horizon_ns: int
+    clock_offset_ns: int = 0  # bag time - stamp
+    owned: tuple[int, int] | None = None  # windows [lo, hi) this splitter answers for
+    counters: WindowCounters = field(default_factory=WindowCounters)
+    # events handled per step: ~32 k keeps a block's temporaries in L2 (measured ~1/3 less
+    # CPU per event than whole 300 k-event packets); any size gives the same frames
+    block_events: int = 32768
+
+    def __post_init__(self) -> None:
+        self.bounds = np.asarray(self.bounds, np.int64)
+        n = len(self.bounds) - 1
+        lo, hi = self.owned if self.owned is not None else (0, n)
+        self._lo, self._hi, self._n = lo, hi, n
+        # the stamp range of owned packets (the first / last share also owns the outside)
+        self._t_lo = int(self.bounds[lo]) if lo > 0 else None
+        self._t_hi = int(self.bounds[hi]) if hi < n else None
+        wanted = np.zeros(n, bool)
+        wanted[lo:hi] = np.asarray(self.wanted, bool)[lo:hi]
+        self.wanted = wanted
+        self._open: dict[int, EventAccumulator] = {}
+        self._pool: list[EventAccumulator] = []
+        self._wanted_idx = np.flatnonzero(self.wanted)
+        self._next = 0  # position in _wanted_idx of the next window to close
+        # windows whose events this splitter counts: [lo, hi), with the outside at the ends
+        self._own_lo = -1 if lo == 0 else lo
+        self._own_hi = n if hi == n else hi - 1
+        self._prev_k: int | None = None  # last window of the packet's previous block
+        self._unordered = False
+        if self.block_events < 1:
+            raise ValueError("block_events must be positive")
+
+    # -- input -------------------------------------------------------------------
+    def _owns_packet(self, stamp_ns: int) -> bool:
+        return (self._t_lo is None or stamp_ns >= self._t_lo) and (
+            self._t_hi is None or stamp_ns < self._t_hi
+        )
+
+    def _owns(self, k: int) -> bool:
+        if k < 0:
+            return self._lo == 0
+        if k >= self._n:
+            return self._hi == self._n
+        return self._lo <= k < self._hi
+
+    def add(self, ev: Events) -> None:
+        """Split one packet into its windows (in blocks, so temporaries stay in cache)."""
+        c = self.counters
+        n = len(ev)
+        mine = self._owns_packet(ev.stamp_ns)
+        c.packets += mine
+        if n == 0:
+            c.empty_packets += mine
+            return
+        step = self.block_events
+        self._prev_k = None
+        self._unordered = False
+        for a in range(0, n, step):
+            b = a + step
+            self._add_block(ev.x[a:b], ev.y[a:b], ev.polarity[a:b], ev.t_ns[a:b], mine)
+        c.unsorted_packets += mine and self._unordered
+
+    def _add_block(
+        self, x: np.ndarray, y: np.ndarray, p: np.ndarray, t: np.ndarray, mine: bool
+    ) -> None:
+        c = self.counters
+        mask = in_bounds(x, y, self.spec)
+        if mask is not None:
+            c.off_sensor += int(len(t) - np.count_nonzero(mask)) if mine else 0
+            x, y, p, t = x[mask], y[mask], p[mask], t[mask]
+            if len(t) == 0:
+                return
+        tmin, tmax = int(t.min()), int(t.max())
+        c.t_min_ns = tmin if c.t_min_ns is None else min(c.t_min_ns, tmin)
+        c.t_max_ns = tmax if c.t_max_ns is None else max(c.t_max_ns, tmax)
+        b = self.bounds
+        k0 = int(np.searchsorted(b, tmin, side="right")) - 1
+        k1 = int(np.searchsorted(b, tmax, side="right")) - 1
+        # the packet's events are in window order iff every block is and none goes back
+        if self._prev_k is not None and k0 < self._prev_k:
+            self._unordered = True
+        self._prev_k = k1
+        if not mine and (k1 < self._own_lo or k0 > self._own_hi):
+            return  # read for another share's windows: nothing here to count or add
+        if k0 == k1:  # the whole block in one window (or outside the scans), any order
+            self._window(k0, x, y, p, t)
+            return
+        # assume time order, cut at the stamps, then verify each piece lies in its window
+        cuts = np.searchsorted(t, b[k0 + 1 : k1 + 1], side="left")
+        edges = np.concatenate([[0], cuts, [len(t)]])
+        if self._pieces_in_windows(t, edges, k0):
+            idx = None
+            for j in range(k1 - k0 + 1):
+                s, e = edges[j], edges[j + 1]
+                if e > s:
+                    idx = self._window(k0 + j, x, y, p, t, s, e, idx)
+            return
+        self._unordered = True
+        idx = event_index(x, y, p, self.spec)
+        w = np.searchsorted(b, t, side="right") - 1
+        order = np.argsort(w, kind="stable")
+        w, idx, t = w[order], idx[order], t[order]
+        starts = np.flatnonzero(np.r_[True, w[1:] != w[:-1]])
+        ends = np.r_[starts[1:], len(w)]
+        for s, e in zip(starts, ends, strict=True):
+            self._window(int(w[s]), x, y, p, t, s, e, idx)
+
+    def _pieces_in_windows(self, t: np.ndarray, edges: np.ndarray, k0: int) -> bool:
+        b = self.bounds
+        for j in range(len(edges) - 1):
+            s, e = edges[j], edges[j + 1]
+            if s > e:
+                return False
+            if s == e:
+                continue
+            k = k0 + j
+            piece = t[s:e]
+            if k >= 0 and piece.min() < b[k]:
+                return False
+            if k + 1 < len(b) and piece.max() >= b[k + 1]:
+                return False
+        return True
+
+    def _window(
+        self,
+        k: int,
+        x: np.ndarray,
+        y: np.ndarray,
+        p: np.ndarray,
+        t: np.ndarray,
+        s: int = 0,
+        e: int | None = None,
+        idx: np.ndarray | None = None,
+    ) -> np.ndarray | None:
+        """Account events [s, e) for window k; returns their bins if it had to compute them.
+
+        The bins (`event_index`) are computed only for a window that takes the events:
+        events outside the scans, in dropped pairs or late are just counted.
+        """
+        c = self.counters
+        n = int((len(t) if e is None else e) - s)
+        if not self._owns(k):
+            return idx  # another share's window (or its outside)
+        if k < 0 or k >= len(self.wanted):
+            c.outside_scans += n
+            return idx
+        if not self.wanted[k]:
+            c.in_dropped_pairs += n
+            return idx
+        if self._next >= len(self._wanted_idx) or k < self._wanted_idx[self._next]:
+            c.late += n
+            return idx
+        acc = self._open.get(k)
+        if acc is None:
+            acc = self._acquire(k)
+        if idx is None:
+            idx = event_index(x, y, p, self.spec)
+        acc.add_indexed(idx[s:e], t[s:e])
+        c.used += n
+        return idx
+
+    def _acquire(self, k: int) -> EventAccumulator:
+        t0, t1 = int(self.bounds[k]), int(self.bounds[k + 1])
+        if self._pool:
+            acc = self._pool.pop()
+            acc.reset(t0, t1)
+        else:
+            acc = EventAccumulator(self.spec, t0, t1)
+        self._open[k] = acc
+        return acc
+
+    # -- output ------------------------------------------------------------------
+    def close_until(self, bag_time_ns: int) -> Iterator[ClosedWindow]:
+        """Close, in order, the wanted windows that the bag clock has passed by the horizon."""
+        limit = bag_time_ns - self.clock_offset_ns - self.horizon_ns
+        while self._next < len(self._wanted_idx):
+            k = int(self._wanted_idx[self._next])
+            if self.bounds[k + 1] > limit:
+                return
+            yield self._close(k)
+
+    def close_all(self) -> Iterator[ClosedWindow]:
+        while self._next < len(self._wanted_idx):
+            yield self._close(int(self._wanted_idx[self._next]))
+
+    def _close(self, k: int) -> ClosedWindow:
+        self._next += 1
+        acc = self._open.pop(k, None)
+        if acc is None:
+            acc = self._acquire(k)
+            self._open.pop(k)
+        frame, saturated = acc.frame()
+        closed = ClosedWindow(k, frame, saturated, acc.n_events)
+        self._pool.append(acc)
+        return closed
+
+    @property
+    def open_windows(self) -> int:
+        return len(self._open)

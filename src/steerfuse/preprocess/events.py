@@ -1,0 +1,239 @@
+"""Event frames: the events between two scans as a raw image (pure numpy; the car runs it too).
+
+A frame is stored raw (counts, quantised times); `frame_to_float` is the one conversion
+to model input scale, used by the dataset loader and by the car's runtime alike.
+
+Representations (channel order):
+- `counts_time`: on counts, off counts, time surface (normalised time of the most recent
+  event at the pixel, either polarity; 0 where none). Counts and "most recent" are exact
+  and independent of event order, so packets arriving out of order change nothing.
+- `counts`: on counts, off counts.
+- `time_bins`: on and off counts of each of B equal sub-windows (on_0, off_0, on_1, ...).
+
+With `downscale` f, pixel (x, y) falls in block (x // f, y // f): counts sum over the
+block, the time surface takes its most recent event. When the sensor size is not a
+multiple of f, the last block column/row is partial (the size is rounded up), so no event
+is lost.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+REPRESENTATIONS = ("counts_time", "counts", "time_bins")
+_NO_EVENT = np.iinfo(np.int64).min
+
+
+@dataclass(frozen=True)
+class EventFrameSpec:
+    width: int  # sensor size
+    height: int
+    downscale: int = 1
+    representation: str = "counts_time"
+    time_bins: int = 3
+    dtype: str = "uint8"
+
+    def __post_init__(self) -> None:
+        if self.representation not in REPRESENTATIONS:
+            raise ValueError(f"unknown event representation {self.representation!r}")
+        if self.downscale < 1 or self.width < 1 or self.height < 1 or self.time_bins < 1:
+            raise ValueError("sizes, downscale and time_bins must be positive")
+        if self.dtype not in ("uint8", "uint16"):
+            raise ValueError(f"unsupported frame dtype {self.dtype!r}")
+
+    @property
+    def out_width(self) -> int:
+        return -(-self.width // self.downscale)
+
+    @property
+    def out_height(self) -> int:
+        return -(-self.height // self.downscale)
+
+    @property
+    def bins(self) -> int:
+        return self.time_bins if self.representation == "time_bins" else 1
+
+    @property
+    def channels(self) -> int:
+        return 3 if self.representation == "counts_time" else 2 * self.bins
+
+    @property
+    def channel_names(self) -> tuple[str, ...]:
+        if self.representation == "counts_time":
+            return ("on_count", "off_count", "time_surface")
+        if self.representation == "counts":
+            return ("on_count", "off_count")
+        return tuple(f"{pol}_count_bin{b}" for b in range(self.bins) for pol in ("on", "off"))
+
+    @property
+    def max_value(self) -> int:
+        return int(np.iinfo(self.dtype).max)
+
+    @property
+    def channel_scale(self) -> tuple[float, ...]:
+        """Stored value × scale = model-input value (counts stay counts, times in (0, 1))."""
+        return tuple(
+            1.0 / self.max_value if name == "time_surface" else 1.0 for name in self.channel_names
+        )
+
+
+def event_index(
+    x: np.ndarray, y: np.ndarray, polarity: np.ndarray, spec: EventFrameSpec
+) -> np.ndarray:
+    """Flat bin of each event: (block row · out_width + block column) · 2 + polarity.
+
+    The caller guarantees 0 <= x < width, 0 <= y < height (see `in_bounds`).
+    """
+    f = spec.downscale
+    if f == 1:
+        idx = np.multiply(y, spec.out_width, dtype=np.intp)
+        idx += x
+    else:
+        idx = np.multiply(y // f, spec.out_width, dtype=np.intp)
+        idx += x // f
+    idx <<= 1
+    idx |= polarity
+    return idx
+
+
+def in_bounds(x: np.ndarray, y: np.ndarray, spec: EventFrameSpec) -> np.ndarray | None:
+    """None when every event lies on the sensor, else the boolean mask of those that do."""
+    if len(x) == 0 or (int(x.max()) < spec.width and int(y.max()) < spec.height):
+        return None
+    return (x < spec.width) & (y < spec.height)
+
+
+class EventAccumulator:
+    """The events of one window [t_start_ns, t_end_ns), added packet by packet.
+
+    Counts and latest times are scattered straight into compact per-window buffers with
+    `ufunc.at` (no full-size temporary per packet), and the buffers are reused for the
+    next window. At typical rates a window holds about as many events as the sensor has
+    pixels, so the per-window work (clearing, converting) is kept small too: counts are
+    uint16 until a window holds 65,536 events (then uint32, so nothing wraps), latest
+    times int32 per pixel, the scratch buffer reused.
+    """
+
+    def __init__(self, spec: EventFrameSpec, t_start_ns: int, t_end_ns: int) -> None:
+        self.spec = spec
+        self._pixels = spec.out_width * spec.out_height
+        self._narrow = np.zeros(spec.bins * 2 * self._pixels, np.uint16)
+        self._wide: np.ndarray | None = None
+        self._counts = self._narrow
+        self._last: np.ndarray | None = None
+        self._q: np.ndarray | None = None
+        self._clean = True  # buffers hold zeros / -1 everywhere (an empty window keeps them)
+        self.reset(t_start_ns, t_end_ns)
+
+    def reset(self, t_start_ns: int, t_end_ns: int) -> None:
+        """Start over for another window."""
+        if t_end_ns <= t_start_ns:
+            raise ValueError("a window must end after it starts")
+        self.t_start_ns, self.t_end_ns, self.n_events = int(t_start_ns), int(t_end_ns), 0
+        self._counts = self._narrow
+        dtype = None
+        if self.spec.representation == "counts_time":
+            # latest time relative to the window start; int32 unless the window is > 2.1 s
+            dtype = np.int32 if t_end_ns - t_start_ns < 2**31 else np.int64
+        if not self._clean or (
+            dtype is not None and (self._last is None or self._last.dtype != dtype)
+        ):
+            self._counts.fill(0)
+            if dtype is not None:
+                if self._last is None or self._last.dtype != dtype:
+                    self._last = np.empty(self._pixels, dtype)
+                self._last.fill(-1)
+        self._clean = False
+
+    def add_indexed(self, idx: np.ndarray, t_ns: np.ndarray) -> None:
+        """Add events given by `event_index`; all must lie inside the window."""
+        n = len(idx)
+        if n == 0:
+            return
+        if self._counts is self._narrow and self.n_events + n > np.iinfo(np.uint16).max:
+            self._wide = self._narrow.astype(np.uint32)
+            self._counts = self._wide
+        self.n_events += n
+        if self._last is not None:
+            rel = np.empty(n, self._last.dtype)
+            np.subtract(t_ns, self.t_start_ns, out=rel, casting="unsafe")  # < window length
+            np.maximum.at(self._last, idx >> 1, rel)
+        if self.spec.bins > 1:
+            # float scaling: an integer division per event costs more than the binning
+            span = self.t_end_ns - self.t_start_ns
+            b = ((t_ns - self.t_start_ns) * (self.spec.bins / span)).astype(np.intp)
+            np.clip(b, 0, self.spec.bins - 1, out=b)
+            b *= 2 * self._pixels
+            b += idx
+            idx = b
+        np.add.at(self._counts, idx, self._counts.dtype.type(1))
+
+    def add(self, x: np.ndarray, y: np.ndarray, polarity: np.ndarray, t_ns: np.ndarray) -> int:
+        """Add the events that fall in the window and on the sensor; returns how many."""
+        keep = (t_ns >= self.t_start_ns) & (t_ns < self.t_end_ns)
+        mask = in_bounds(x, y, self.spec)
+        if mask is not None:
+            keep &= mask
+        x, y, polarity, t_ns = x[keep], y[keep], polarity[keep], t_ns[keep]
+        self.add_indexed(event_index(x, y, polarity, self.spec), t_ns)
+        return len(t_ns)
+
+    def frame(self) -> tuple[np.ndarray, int]:
+        """(the stored frame (C, H', W') of `spec.dtype`, how many pixel values saturated)."""
+        spec = self.spec
+        h, w = spec.out_height, spec.out_width
+        top = spec.max_value
+        out = np.zeros((spec.channels, h, w), spec.dtype)
+        if self.n_events == 0:
+            self._clean = True
+            return out, 0
+        scale = np.float32((top - 1) / (self.t_end_ns - self.t_start_ns))
+        counts = self._counts
+        saturated = 0
+        if counts.max() > top:
+            saturated = int(np.count_nonzero(counts > top))
+            np.minimum(counts, top, out=counts)
+        pol = counts.reshape(spec.bins, h, w, 2)
+        for k in range(spec.bins):  # polarity 1 = on: channels on, off per bin
+            np.copyto(out[2 * k], pol[k, :, :, 1], casting="unsafe")
+            np.copyto(out[2 * k + 1], pol[k, :, :, 0], casting="unsafe")
+        if self._last is not None:
+            if self._q is None:  # reused: a fresh temporary per window would page-fault
+                self._q = np.empty(self._pixels, np.float32)
+            # 1 + floor(fraction of the window · (top - 1)) in 1..top-1; no event (-1) → 0
+            q = self._q
+            np.copyto(q, self._last, casting="unsafe")
+            q *= scale
+            q += np.float32(1.0)
+            np.maximum(q, np.float32(0.0), out=q)
+            np.copyto(out[2], q.reshape(h, w), casting="unsafe")
+        return out, saturated
+
+
+def event_frame(
+    x: np.ndarray,
+    y: np.ndarray,
+    polarity: np.ndarray,
+    t_ns: np.ndarray,
+    t_start_ns: int,
+    t_end_ns: int,
+    spec: EventFrameSpec,
+) -> np.ndarray:
+    """The stored frame of the events with t_start_ns <= t < t_end_ns (others are ignored).
+
+    The car's runtime calls this on the events it buffered between its last two scans.
+    """
+    acc = EventAccumulator(spec, t_start_ns, t_end_ns)
+    acc.add(np.asarray(x), np.asarray(y), np.asarray(polarity), np.asarray(t_ns))
+    return acc.frame()[0]
+
+
+def frame_to_float(frame: np.ndarray, spec: EventFrameSpec) -> np.ndarray:
+    """Stored frame → float32 model input: counts as counts, the time surface in (0, 1)."""
+    out = frame.astype(np.float32)
+    scale = np.asarray(spec.channel_scale, np.float32)
+    if np.any(scale != 1.0):
+        out *= scale.reshape(-1, 1, 1)  # broadcasts over (C, H, W) and (N, C, H, W)
+    return out

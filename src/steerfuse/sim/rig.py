@@ -1,0 +1,156 @@
+"""The event camera's render loop for a set of row bands, in this process or in a worker.
+
+Pixels never interact, so the sensor's row bands can be rendered on their own adaptive
+schedules (ESIM's "nothing moves more than max_px between renders", per band: the floor
+at the bottom of the image moves several times faster than the hall at the top), and in
+another process: which bands run where is fixed by the parameters, so the output does not
+depend on the machine.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing as mp
+from collections.abc import Sequence
+
+import numpy as np
+
+from steerfuse.config.sim import RendererParams
+from steerfuse.sim.camera import Renderer
+from steerfuse.sim.events import EVENT_DTYPE, EventSensor
+
+EARLY_FRACTION = 0.3  # a band due within this fraction of its interval renders with the others
+EPS = 1e-12
+
+
+class Trajectory:
+    """Recent physics states (t, x, y, yaw, speed, yaw_rate), for the pose at any sensor time."""
+
+    def __init__(self, keep_s: float = 0.25) -> None:
+        self.keep_s = keep_s
+        self.rows: list[tuple[float, ...]] = []
+        self._arr: np.ndarray | None = None
+
+    def extend(self, rows: Sequence[tuple[float, ...]]) -> None:
+        self.rows.extend(rows)
+        self._arr = None
+
+    def trim(self, now: float) -> None:
+        cut = 0
+        while cut < len(self.rows) - 2 and self.rows[cut + 1][0] < now - self.keep_s:
+            cut += 1
+        if cut:
+            del self.rows[:cut]
+            self._arr = None
+
+    def at(self, times: np.ndarray) -> np.ndarray:
+        """(len(times), 5): x, y, yaw, speed, yaw_rate, linearly interpolated."""
+        if self._arr is None:
+            self._arr = np.array(self.rows)
+        arr = self._arr
+        return np.stack([np.interp(times, arr[:, 0], arr[:, k]) for k in range(1, 6)], axis=1)
+
+
+class CameraRig:
+    def __init__(
+        self,
+        renderer: Renderer,
+        sensor: EventSensor,
+        lut: np.ndarray,
+        band_ids: Sequence[int],
+        params: RendererParams,
+    ) -> None:
+        self.renderer, self.sensor, self.lut, self.params = renderer, sensor, lut, params
+        self.bands = [renderer.bands[k] for k in band_ids]
+        self.traj = Trajectory()
+
+    def start(self, row: tuple[float, ...], logs: list[np.ndarray]) -> None:
+        """The car's state row (t, x, y, yaw, speed, yaw_rate) and band images at that time
+        (the sensor's references already set from them)."""
+        t, pose = row[0], tuple(row[1:4])
+        self.traj.extend([row])
+        n = len(self.bands)
+        self.logs = list(logs)
+        self.poses = [pose] * n
+        self.t = [t] * n
+        self.dt = [self.params.max_render_interval_s] * n
+
+    def run(self, rows: Sequence[tuple[float, ...]], t_end: float) -> tuple[np.ndarray, int]:
+        """Scene events (unsorted) of this rig's bands up to t_end; `rows` extend the trajectory."""
+        self.traj.extend(rows)
+        p, renderer, bands = self.params, self.renderer, self.bands
+        chunks, views = [np.empty(0, dtype=EVENT_DTYPE)], 0
+        # bands that cannot see a wall during this step render only floor (no column casting)
+        t0 = min(self.t)
+        x0, y0, yaw0, v0, _ = self.traj.at(np.array([t0]))[0]
+        travel = max(abs(v0), max(abs(r[4]) for r in rows) if rows else 0.0) * (t_end - t0) + 0.02
+        clearance = renderer.wall_distance(x0, y0, yaw0) - travel
+        floor_only = [clearance >= renderer.floor_only_distance(b) for b in bands]
+        while True:
+            pending = [k for k in range(len(bands)) if self.t[k] < t_end - EPS]
+            if not pending:
+                break
+            t = min(min(self.t[k] + self.dt[k] for k in pending), t_end)
+            due = [
+                k
+                for k in pending
+                if t >= t_end - EPS or self.t[k] + (1.0 - EARLY_FRACTION) * self.dt[k] <= t + EPS
+            ]
+            x, y, yaw, speed, yaw_rate = self.traj.at(np.array([t]))[0]
+            pose = (x, y, yaw)
+            full = floor = None
+            for k in due:
+                band = bands[k]
+                view = None
+                if pose != self.poses[k]:
+                    if floor_only[k]:
+                        view = floor = floor or renderer.floor_view(*pose)
+                    else:
+                        view = full = full or renderer.view(*pose)
+                    self.logs[k] = np.take(self.lut, renderer.render_band(view, band))
+                    self.poses[k] = pose
+                chunks.append(self.sensor.step(self.logs[k], t, band.rows, noise=False, sort=False))
+                flow = renderer.band_flows(view, speed, yaw_rate)[band.index] if view else 0.0
+                interval = p.max_px_per_render / flow if flow > 0 else np.inf
+                self.dt[k] = float(
+                    np.clip(interval, p.min_render_interval_s, p.max_render_interval_s)
+                )
+                self.t[k] = t
+            views += full is not None or floor is not None
+        self.traj.trim(t_end)
+        return np.concatenate(chunks), views
+
+
+def _serve(conn, rig: CameraRig) -> None:
+    while True:
+        msg = conn.recv()
+        if msg is None:
+            return
+        conn.send(rig.run(*msg))
+
+
+class RemoteRig:
+    """A CameraRig in a forked worker process (it inherits the world, textures and state)."""
+
+    def __init__(self, rig: CameraRig) -> None:
+        ctx = mp.get_context("fork")
+        self._conn, child = ctx.Pipe()
+        self._proc = ctx.Process(target=_serve, args=(child, rig), daemon=True)
+        self._proc.start()
+        child.close()
+
+    def submit(self, rows: Sequence[tuple[float, ...]], t_end: float) -> None:
+        self._conn.send((list(rows), t_end))
+
+    def result(self) -> tuple[np.ndarray, int]:
+        return self._conn.recv()
+
+    def close(self) -> None:
+        if self._proc.is_alive():
+            with contextlib.suppress(BrokenPipeError, OSError):
+                self._conn.send(None)
+            self._proc.join(timeout=5)
+            if self._proc.is_alive():
+                self._proc.kill()
+                self._proc.join()
+        self._conn.close()

@@ -1,0 +1,95 @@
+"""The contrast-threshold pixel model: brightness steps, refractory period, background noise."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from sim_helpers import small_params
+
+from steerfuse.config.sim import EventParams
+from steerfuse.sim.events import EventSensor, log_lut
+from steerfuse.sim.simulator import Simulator
+
+W, H = 40, 30
+
+
+def _sensor(**kw) -> EventSensor:
+    p = EventParams(**{"leak_rate_hz": 0.0, "refractory_s": 0.0, **kw})
+    return EventSensor(W, H, p, np.random.default_rng(0))
+
+
+def _frame(intensity: float, eps: float) -> np.ndarray:
+    return np.full((H, W), np.log(eps + intensity), dtype=np.float32)
+
+
+@pytest.mark.parametrize(("i0", "i1"), [(0.1, 0.5), (0.6, 0.05)])
+def test_brightness_step_gives_delta_log_over_c_events_per_pixel(i0, i1):
+    sensor = _sensor()
+    eps = sensor.params.log_eps
+    sensor.reset(_frame(i0, eps), 0.0)
+    ev = sensor.step(_frame(i1, eps), 0.01)
+    delta = np.log(eps + i1) - np.log(eps + i0)
+    c = sensor.c_on if delta > 0 else sensor.c_off
+    expect = np.floor(np.abs(delta) / c.astype(np.float64)).astype(int)
+    counts = np.bincount(ev["y"].astype(int) * W + ev["x"], minlength=W * H)
+    assert np.array_equal(counts, expect)
+    assert np.all(ev["polarity"] == (1 if delta > 0 else 0))
+    assert counts.mean() == pytest.approx(abs(delta) / sensor.params.contrast_threshold_on, rel=0.1)
+    # timestamps interpolated inside the interval, in order, the k-th crossing at k*C/|delta|
+    t = ev["t_us"]
+    assert np.all(np.diff(t) >= 0) and t.min() >= 0 and t.max() <= 10_000
+    px = np.flatnonzero(counts >= 3)[0]
+    times = t[(ev["y"].astype(int) * W + ev["x"]) == px]
+    k = np.arange(1, len(times) + 1)
+    assert np.allclose(times, np.floor(k * c[px] / abs(delta) * 10_000), atol=1)
+    # a second identical frame changes nothing
+    assert len(sensor.step(_frame(i1, eps), 0.02)) == 0
+
+
+def test_reference_keeps_the_remainder():
+    sensor = _sensor(threshold_sigma=0.0)
+    eps = sensor.params.log_eps
+    base = np.log(eps + 0.2)
+    sensor.reset(np.full((H, W), base, np.float32), 0.0)
+    assert len(sensor.step(np.full((H, W), base + 0.15, np.float32), 0.01)) == 0  # below C
+    ev = sensor.step(np.full((H, W), base + 0.25, np.float32), 0.02)  # 0.25 in total: one event
+    assert len(ev) == W * H
+
+
+def test_refractory_period_drops_fast_repeats():
+    sensor = _sensor(threshold_sigma=0.0, refractory_s=0.004)
+    eps = sensor.params.log_eps
+    sensor.reset(_frame(0.01, eps), 0.0)
+    ev = sensor.step(_frame(0.5, eps), 0.01)  # ~19 thresholds in 10 ms: crossings every 0.5 ms
+    counts = np.bincount(ev["y"].astype(int) * W + ev["x"], minlength=W * H)
+    assert np.all(counts == 3)  # at 0, 4 and 8 ms
+    one = ev[(ev["x"] == 0) & (ev["y"] == 0)]["t_us"]
+    assert np.all(np.diff(one) >= 4000 - 1)
+    assert np.allclose(sensor.ref.reshape(H, W), sensor.ref[0])  # the reference moved all the way
+
+
+def test_background_noise_rate():
+    sensor = _sensor(leak_rate_hz=2.0)
+    ev = sensor.noise(0.0, 5.0)
+    expect = 2.0 * W * H * 5.0
+    assert abs(len(ev) - expect) < 5 * np.sqrt(expect)
+    assert np.all(ev["polarity"] == 1)
+
+
+def test_lut_is_log_of_eps_plus_intensity():
+    lut = log_lut(0.001)
+    assert lut[0] == pytest.approx(np.log(0.001))
+    assert lut[65535] == pytest.approx(np.log(1.001))
+
+
+def test_standing_car_sees_only_background_noise():
+    params = small_params()
+    rate = params.sim.events.leak_rate_hz
+    with Simulator(params, seed=3, track="oval") as sim:
+        sim.reset()
+        events = [sim.step(0.0, 0.0).events for _ in range(150)]  # 3 s standing
+    ev = np.concatenate(events)
+    cam = params.calibration.camera
+    expect = rate * cam.width * cam.height * 3.0
+    assert abs(len(ev) - expect) < 5 * np.sqrt(expect)
+    assert np.all(ev["polarity"] == 1)  # leak events only: nothing from the scene
