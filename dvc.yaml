@@ -34,3 +34,135 @@ stages:
       - paths.dataset
     outs:
       - ${paths.dataset}
+
+  train:
+    foreach: ${train.variants}
+    do:
+      cmd: steerfuse train --variant ${item}
+      deps:
+        - ${paths.dataset}
+        - src/steerfuse/models
+        - src/steerfuse/preprocess/normalise.py
+        - src/steerfuse/training/augment.py
+        - src/steerfuse/training/batchnorm.py
+        - src/steerfuse/training/data.py
+        - src/steerfuse/training/fit.py
+        - src/steerfuse/training/losses.py
+        - src/steerfuse/training/module.py
+        - src/steerfuse/training/state.py
+      params:
+        - model
+        - train.epochs
+        - train.batch_size
+        - train.eval_batch_size
+        - train.seed
+        - train.kl_weight
+        - train.flip_p
+        - train.max_train_pairs
+        - train.bn_recalibration_pairs
+        - train.optimiser
+        - train.normalisation
+        - train.deterministic
+      outs:
+        # model.ckpt (best epoch on the validation split), normalisation.json, train.json.
+        # Work in progress lives in models/.resume/NAME (not an output, so an interrupted
+        # `dvc repro` resumes it instead of DVC deleting it).
+        - ${paths.models}/${item}
+
+  evaluate:
+    foreach: ${train.variants}
+    do:
+      cmd: steerfuse evaluate --variant ${item}
+      deps:
+        - ${paths.dataset}
+        - ${paths.models}/${item}
+        - src/steerfuse/training/evaluate.py
+        - src/steerfuse/training/metrics.py
+        - src/steerfuse/training/plots.py
+      params:
+        - train.eval_batch_size
+      metrics:
+        - ${paths.metrics}/${item}.json:
+            cache: false
+      plots:
+        - ${paths.plots}/${item}/test_predictions.csv:
+            cache: false
+            template: scatter
+            x: truth_deg
+            y: prediction_deg
+            x_label: ground truth [deg]
+            y_label: prediction [deg]
+            title: ${item} - predicted against true steering, test bags
+        - ${paths.plots}/${item}/test_predictions.png:
+            cache: false
+
+  export:
+    foreach: ${train.variants}
+    do:
+      cmd: steerfuse export --variant ${item} --force
+      deps:
+        - ${paths.models}/${item}
+        - ${paths.dataset}
+        - src/steerfuse/export
+        - src/steerfuse/runtime
+        - src/steerfuse/preprocess
+      params:
+        - export
+        - tracking
+      outs:
+        - ${export.out_dir}/${item}.onnx
+      metrics:
+        - ${export.out_dir}/${item}.json:
+            cache: false
+
+  benchmark:
+    foreach: ${train.variants}
+    do:
+      cmd: >-
+        steerfuse bench runtime --model ${export.out_dir}/${item}.onnx
+        --out ${paths.metrics}/bench/${item}.json
+      deps:
+        - ${export.out_dir}/${item}.onnx
+        - src/steerfuse/runtime
+        - src/steerfuse/preprocess
+      params:
+        - runtime
+      metrics:
+        - ${paths.metrics}/bench/${item}.json:
+            cache: false
+
+  report:
+    cmd: steerfuse report
+    deps:
+      # every metrics/NAME.json (and metrics/bench/NAME.json once the runtime benchmark
+      # stage writes them there: the CPU FPS column)
+      - ${paths.metrics}
+      - src/steerfuse/report.py
+    params:
+      - train.variants
+    outs:
+      - ${paths.reports}/table1.md:
+          cache: false
+      - ${paths.reports}/table1.csv:
+          cache: false
+      - ${paths.reports}/table1.png:
+          cache: false
+
+plots:
+  - Test steering over time (ground truth and prediction per row):
+      template: linear
+      x: pair
+      x_label: test pair (bags in order)
+      y_label: steering [deg]
+      y:
+        plots/event/test_predictions.csv: [truth_deg, prediction_deg]
+        plots/lidar/test_predictions.csv: [truth_deg, prediction_deg]
+        plots/output/test_predictions.csv: [truth_deg, prediction_deg]
+        plots/ramnet/test_predictions.csv: [truth_deg, prediction_deg]
+        plots/fpn/test_predictions.csv: [truth_deg, prediction_deg]
+        plots/efnet/test_predictions.csv: [truth_deg, prediction_deg]
+        plots/drfuser/test_predictions.csv: [truth_deg, prediction_deg]
+        plots/cmx/test_predictions.csv: [truth_deg, prediction_deg]
+        plots/renet/test_predictions.csv: [truth_deg, prediction_deg]
+        plots/safusion/test_predictions.csv: [truth_deg, prediction_deg]
+        plots/ours/test_predictions.csv: [truth_deg, prediction_deg]

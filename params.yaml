@@ -3,6 +3,10 @@
 paths:
   bags: data/bags
   dataset: data/dataset
+  models: models      # models/NAME/{model.ckpt,normalisation.json,train.json}
+  metrics: metrics    # metrics/NAME.json (val/test RMSE, MAE, EVA, size)
+  plots: plots        # plots/NAME/test_predictions.{csv,png}
+  reports: reports    # reports/table1.{md,csv,png}
 
 topics:
   scan: /scan
@@ -45,9 +49,13 @@ sim:
     wall_height_m: 0.3
     centerline_spacing_m: 0.05
     wall_tolerance_m: 0.002
-    random_radius_m: [4.5, 8.0]
-    random_min_curve_radius_m: 1.5
-    random_clearance_m: 0.6
+    random_corners: [7, 14]
+    random_radius_m: [6.0, 10.0]
+    random_inner_fraction: 0.35
+    random_corner_radius_m: [0.8, 4.0]
+    random_min_straight_m: 0.0
+    sharp_corner_max_turn_deg: 90.0
+    random_clearance_m: 0.3
     room_margin_m: 4.0
     room_height_m: 3.5
   textures:
@@ -183,6 +191,16 @@ extract:
     val_fraction: 0.15        # last part of every training bag (never of a test bag)
     val_gap_pairs: 1          # dropped between train and val (consecutive pairs share a scan)
 
+# --- robustness: perturbations applied at evaluation time (steerfuse.data.perturb)
+robustness:
+  rotation_axes: [roll, pitch, yaw]   # about the camera body axes (x forward, y left, z up)
+  rotation_deg: [0.0, 0.5, 1.0, 2.0, 5.0]
+  translation_axes: [x, y, z]
+  translation_cm: [0.0, 1.0, 2.0, 5.0]
+  event_dropout: [1.0]                # fraction of pairs whose event window is emptied
+  lidar_beam_dropout: [0.25, 0.5, 0.75]  # fraction of each scan's beams returning nothing
+  seed: 0                             # which windows / beams drop out
+
 # --- model: network section
 model:
   backbone: efficientnet_b0   # efficientnet_b0 | resnet18 | resnet34 (component ablation)
@@ -194,3 +212,65 @@ model:
   fpn_sensor_dropout: 0.0     # FPN-Fusion sensor dropout on the depth input (0 = off)
   lidar_weights: null         # optional local torchvision state dict of the backbone
   event_weights: null
+
+# --- export / runtime: ONNX export and the car's runner (steerfuse/config/runtime.py)
+export:
+  out_dir: exports            # exports/NAME.onnx, NAME.json (+ NAME.int8.onnx)
+  opset: 18
+  parity_tolerance_deg: 0.0001  # max |onnxruntime - PyTorch| on real pairs, batch 1 and 8
+  parity_pairs: 8
+  register: true              # MLflow registered model steerfuse-EXPERIMENT-NAME ...
+  alias: candidate            # ... with this alias
+  quantization:               # INT8 static (onnxruntime.quantization), calibrated on training pairs
+    enabled: false
+    calibration_pairs: 64
+    method: minmax            # minmax | entropy | percentile
+    per_channel: true
+    format: qdq               # qdq | qoperator
+
+runtime:
+  target_fps: 260.0           # the paper's CPU figure; `pass` = end-to-end FPS >= this
+  threads: 0                  # onnxruntime intra-op threads (0 = all cores)
+  warmup: 20
+  repetitions: 200
+  bench_events_per_window: 50000  # synthetic events in one 25 ms window (DAVIS346 ~2 M ev/s)
+  torch_eager: true           # PyTorch eager beside onnxruntime when torch is installed
+
+# --- train / tracking: training, evaluation and MLflow (steerfuse/config/train.py)
+# Default = a CPU smoke profile: the whole `dvc repro` in minutes on 2 cores. Meaningful
+# Table I numbers: profiles/bench.yaml (CPU, ~2 h) or profiles/paper.yaml (GPU, the paper's).
+train:
+  variants: [event, lidar, output, ramnet, fpn, efnet, drfuser, cmx, renet, safusion, ours]
+  epochs: 2
+  batch_size: 16
+  eval_batch_size: 64
+  seed: 0
+  kl_weight: 0.25             # loss = MSE + kl_weight * (KL_sym(f_S, f_D) + KL_sym(f_S, f_E))
+  flip_p: 0.3                 # horizontal flip of depth + events, angle negated
+  max_train_pairs: 320        # 0 = all training pairs; else an evenly spaced subset
+  bn_recalibration_pairs: 64  # BN statistics re-estimated with dropout off before validation (0 = off)
+  optimiser:                  # AdamW + CosineAnnealingWarmRestarts, stepped per epoch
+    lr: 0.001
+    weight_decay: 0.01
+    t0_epochs: 30
+    t_mult: 1
+    eta_min: 0.0
+  normalisation:              # steerfuse/preprocess/normalise.py (the car applies the same)
+    event_log_channels: null  # null = every count channel of the representation
+    stats_pairs: 256          # training pairs the mean/std are estimated on
+  compute:                    # Lightning: accelerator, devices per node, nodes, strategy
+    accelerator: cpu
+    devices: 1
+    nodes: 1
+    strategy: auto            # e.g. ddp for several devices
+    precision: 32-true
+    num_workers: 0            # DataLoader workers per process
+    threads: 0                # torch intra-op threads (0 = torch's default)
+  progress: auto              # auto | bar | lines (one line per epoch; auto = bar on a TTY)
+  deterministic: warn         # on | warn | off
+
+tracking:
+  experiment: table1          # MLflow experiment = the pipeline's name
+  uri: sqlite:///mlflow.db    # MLFLOW_TRACKING_URI overrides (e.g. a team server)
+  enabled: true
+  log_checkpoint: true        # the best checkpoint as a run artifact

@@ -18,13 +18,35 @@ from steerfuse.errors import SteerfuseError
 # name -> (module under steerfuse.commands, one-line help); a dict value nests subcommands.
 COMMANDS: dict[str, tuple[str, str] | dict[str, tuple[str, str]]] = {
     "models": ("models", "parameter counts and FLOPs of every Table I row beside the paper's"),
-    "simulate": ("simulate", "write one simulated recording (ROS1 bag or ROS2 folder) like the car's"),
+    "train": ("train", "train one Table I row (resumes interrupted training)"),
+    "evaluate": ("evaluate", "validation/test metrics and test predictions of a trained row"),
+    "report": ("report", "Table I report (markdown, CSV, PNG) beside the paper's numbers"),
+    "params": ("params", "print the resolved parameters (a profile applied) as YAML"),
     "extract": ("extract", "bags -> the paired dataset (depth maps, event frames, steering)"),
     "inspect": ("inspect", "summary of a dataset's manifest, or the topics of a bag"),
     "preview": ("preview", "draw a few pairs of a dataset into a PNG"),
+    "simulate": (
+        "simulate",
+        "write one simulated recording (ROS1 bag or ROS2 folder) like the car's",
+    ),
+    "export": (
+        "export",
+        "a trained row -> exports/NAME.onnx (parity-checked, metadata, optional INT8)",
+    ),
+    "run": (
+        "run",
+        "replay a bag through an exported model: predictions beside the recorded steering",
+    ),
     "bench": {
-        "simulate": ("bench_simulate", "simulator speed (sim-s per wall-s), event rate and peak memory"),
+        "simulate": (
+            "bench_simulate",
+            "simulator speed (sim-s per wall-s), event rate and peak memory",
+        ),
         "extract": ("bench_extract", "event decoding + windowing + accumulation speed and memory"),
+        "runtime": (
+            "bench_runtime",
+            "batch-1 onnxruntime FPS, latency, end to end, against the target",
+        ),
     },
 }
 

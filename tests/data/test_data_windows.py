@@ -111,3 +111,52 @@ def test_off_sensor_events_are_dropped_and_counted() -> None:
     sp, closed = run([pkt])
     assert sp.counters.off_sensor == 2
     assert counts(closed)[0] == 1
+
+
+def test_block_size_changes_nothing() -> None:
+    """Packets are handled in blocks; any block size gives the same frames and counters."""
+    rng = np.random.default_rng(4)
+    times = np.sort(rng.uniform(95, 205, 400))
+    shuffled = times.copy()
+    i = int(np.searchsorted(times, 175.0))  # swap the two events around the 175 ms stamp
+    shuffled[[i - 1, i]] = shuffled[[i, i - 1]]
+    assert 150 < i < 400
+    packets = [
+        packet(times[:150], xs=rng.integers(0, 8, 150)),
+        packet([]),
+        packet(shuffled[150:], xs=rng.integers(0, 10, 250)),  # some off the sensor
+        packet([130, 110, 180, 120]),  # each block in order, the packet not
+    ]
+    results = []
+    for block in (1, 2, 3, 64, 32768):
+        sp = WindowSplitter(
+            BOUNDS, np.array([True, False, True, True]), SPEC, 0, block_events=block
+        )
+        closed = {}
+        for pkt in packets:
+            sp.add(pkt)
+        for cw in sp.close_all():
+            closed[cw.k] = cw.frame
+        results.append((closed, sp.counters.as_dict()))
+    ref_frames, ref_counters = results[-1]
+    assert ref_counters["unsorted_packets"] == 2 and ref_counters["off_sensor"] > 0
+    for frames, counters in results[:-1]:
+        assert counters == ref_counters
+        assert frames.keys() == ref_frames.keys()
+        for k in frames:
+            np.testing.assert_array_equal(frames[k], ref_frames[k])
+
+
+def test_a_share_skips_other_windows_but_counts_its_own() -> None:
+    """Two shares reading overlapping stretches count each event exactly once."""
+    packets = [packet([90, 110, 130]), packet([140, 160, 170]), packet([180, 199, 210])]
+    whole, _ = run(packets)
+    parts = []
+    for owned in ((0, 2), (2, 4)):
+        sp = WindowSplitter(BOUNDS, np.ones(4, bool), SPEC, 0, owned=owned, block_events=2)
+        for pkt in packets:
+            sp.add(pkt)
+        list(sp.close_all())
+        parts.append(sp.counters)
+    for key in ("used", "outside_scans", "late", "in_dropped_pairs", "off_sensor"):
+        assert getattr(parts[0], key) + getattr(parts[1], key) == getattr(whole.counters, key)

@@ -149,3 +149,46 @@ def test_spec_validation() -> None:
     with pytest.raises(ValueError):
         EventFrameSpec(346, 260, downscale=0)
     assert EventFrameSpec(346, 260, representation="time_bins", time_bins=4).channels == 8
+
+
+@pytest.mark.parametrize("dtype", ["uint8", "uint16"])
+@pytest.mark.parametrize("pieces", [1, 2, 9])
+def test_counts_past_65535_in_one_pixel_never_wrap(dtype: str, pieces: int) -> None:
+    """uint16 counts stay narrow until a pixel could wrap; then they widen, exactly."""
+    spec = EventFrameSpec(6, 4, representation="counts_time", dtype=dtype)
+    rng = np.random.default_rng(7)
+    hot = 70_000  # one pixel, on events
+    spread = 50_000
+    x = np.concatenate([np.full(hot, 2), rng.integers(0, 6, spread)]).astype(np.uint16)
+    y = np.concatenate([np.full(hot, 1), rng.integers(0, 4, spread)]).astype(np.uint16)
+    p = np.concatenate([np.ones(hot), rng.integers(0, 2, spread)]).astype(np.uint8)
+    t = rng.integers(T0, T1, hot + spread).astype(np.int64)
+    order = rng.permutation(len(t))
+    x, y, p, t = x[order], y[order], p[order], t[order]
+    acc = EventAccumulator(spec, T0, T1)
+    for part in np.array_split(np.arange(len(t)), pieces):
+        acc.add(x[part], y[part], p[part], t[part])
+    frame, saturated = acc.frame()
+    want = reference(x, y, p, t, T0, T1, spec)
+    np.testing.assert_array_equal(frame[:2], want[:2])
+    assert frame[0, 1, 2] == spec.max_value  # 70,000+ saturates either dtype
+    bins = (y.astype(int) * 6 + x) * 2 + p
+    assert saturated == int((np.bincount(bins, minlength=48) > spec.max_value).sum())
+    # the next window starts from zero again (the narrow buffer was cleared)
+    acc.reset(T1, T1 + 25_000_000)
+    acc.add(x[:10], y[:10], p[:10], t[:10] + 25_000_000)
+    np.testing.assert_array_equal(
+        acc.frame()[0][:2], reference(x[:10], y[:10], p[:10], t[:10], T0, T1, spec)[:2]
+    )
+
+
+@pytest.mark.parametrize("representation", ["counts_time", "counts", "time_bins"])
+def test_frame_without_the_little_endian_shortcut(monkeypatch, representation: str) -> None:
+    """The pair-view de-interleave (little-endian hosts) equals the plain strided copy."""
+    import steerfuse.preprocess.events as ev
+
+    spec = EventFrameSpec(346, 260, 2, representation, dtype="uint16")
+    x, y, p, t = random_events(20_000, 346, 260, seed=11)
+    fast = event_frame(x, y, p, t, T0, T1, spec)
+    monkeypatch.setattr(ev, "_LITTLE_ENDIAN", False)
+    np.testing.assert_array_equal(event_frame(x, y, p, t, T0, T1, spec), fast)

@@ -7,7 +7,7 @@ import pytest
 from sim_helpers import small_params
 
 from steerfuse.config.sim import EventParams
-from steerfuse.sim.events import EventSensor, log_lut
+from steerfuse.sim.events import EventSensor, concat_raw, log_lut
 from steerfuse.sim.simulator import Simulator
 
 W, H = 40, 30
@@ -93,3 +93,44 @@ def test_standing_car_sees_only_background_noise():
     expect = rate * cam.width * cam.height * 3.0
     assert abs(len(ev) - expect) < 5 * np.sqrt(expect)
     assert np.all(ev["polarity"] == 1)  # leak events only: nothing from the scene
+
+
+def test_rows_sensed_together_equal_rows_sensed_apart():
+    """Rows keep their own clocks: one call over rows last stepped at different times gives
+    the events of one call per row group."""
+    rng = np.random.default_rng(4)
+    frames = [np.log(0.001 + rng.uniform(0.05, 0.9, (H, W))).astype(np.float32) for _ in range(3)]
+    results, finals = [], []
+    for together in (True, False):
+        sensor = _sensor(refractory_s=0.001)
+        sensor.reset(frames[0], 0.0)
+        top, bottom = slice(0, 12), slice(12, H)
+        parts = [
+            sensor.scene_events(frames[1][top], 0.004, top),
+            sensor.scene_events(frames[1][bottom], 0.003, bottom),
+        ]
+        if together:
+            final = [sensor.scene_events(frames[2], 0.007, slice(0, H))]
+        else:
+            final = [
+                sensor.scene_events(frames[2][top], 0.007, top),
+                sensor.scene_events(frames[2][bottom], 0.007, bottom),
+            ]
+        results.append(sensor.pack(*concat_raw(parts + final)))
+        finals.append(sensor.pack(*concat_raw(final)))
+    assert len(results[0]) > 100
+    assert np.array_equal(results[0], results[1])
+    # each row interpolates over its own interval: top rows from 4 ms, bottom rows from 3 ms
+    last = finals[0]
+    top_t, bottom_t = last[last["y"] < 12]["t_us"], last[last["y"] >= 12]["t_us"]
+    assert top_t.min() >= 4000 and bottom_t.min() >= 3000 and last["t_us"].max() <= 7000
+    assert np.any(bottom_t < 4000)
+
+
+def test_a_held_band_emits_nothing_and_interpolates_from_the_hold():
+    sensor = _sensor()
+    eps = sensor.params.log_eps
+    sensor.reset(_frame(0.2, eps), 0.0)
+    sensor.hold(0.008, slice(0, H))  # the same image until 8 ms
+    ev = sensor.step(_frame(0.6, eps), 0.01, noise=False)
+    assert len(ev) > 0 and ev["t_us"].min() >= 8000  # crossings only after the hold

@@ -66,6 +66,11 @@ def test_candidate_casts_equal_brute_force(name):
             origin, dirs, a, b, *raycast.column_candidates(origin, heading, 60.0, 60.0, 120, a, b)
         )
         assert np.allclose(ref[0], got[0])
+        t, seg, mu = raycast.cast_columns(origin, heading, slopes, 60.0, 60.0, a, b)
+        assert np.allclose(ref[0], t) and np.array_equal(np.isinf(ref[0]), np.isinf(t))
+        hit = np.isfinite(t)
+        point = a[seg[hit]] + mu[hit, None] * (b[seg[hit]] - a[seg[hit]])
+        assert np.allclose(point, origin + t[hit, None] * dirs[hit])  # on the segment it names
         n, amin, inc = 541, -2.356, 0.0087
         origins = origin + np.linspace(0, 0.05, n)[:, None] * f
         yaw = heading + amin + inc * np.arange(n) + np.linspace(0, 0.01, n)

@@ -70,6 +70,8 @@ def run(args: argparse.Namespace) -> int:
         f"fast path  {res['fast_events_per_s'] / 1e6:8.1f} M events/s with 2 workers, "
         f"{res['fast_events_per_s_one_process'] / 1e6:.1f} M in one process "
         f"({res['fast_events_per_cpu_s'] / 1e6:.1f} M per CPU-second)\n"
+        f"           {res['fast_events_per_s_if_2_free_cores'] / 1e6:.1f} M events/s with 2 "
+        "workers on 2 free cores (from their CPU time)\n"
         f"           {res['events_long']:,} events, {res['events_per_bag_second'] / 1e6:.1f} M per "
         f"bag-second, {res['bag_mb_long']:.0f} MB bag\n"
         f"reference  {res['reference_events_per_s'] / 1e6:8.2f} M events/s  "

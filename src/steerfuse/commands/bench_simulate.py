@@ -45,6 +45,7 @@ def run(args: argparse.Namespace) -> int:
     with tempfile.TemporaryDirectory(prefix="steerfuse-bench-") as tmp:
         out = Path(tmp) / ("bench.bag" if args.format == "ros1" else "bench")
         cpu0 = time.process_time()
+        child0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         stats = record(
             params,
             out,
@@ -54,6 +55,8 @@ def run(args: argparse.Namespace) -> int:
             flavour=args.format,
         )
         cpu = time.process_time() - cpu0
+        child1 = resource.getrusage(resource.RUSAGE_CHILDREN)  # the camera worker, joined
+        worker_cpu = (child1.ru_utime + child1.ru_stime) - (child0.ru_utime + child0.ru_stime)
         size = sum(f.stat().st_size for f in out.rglob("*")) if out.is_dir() else out.stat().st_size
     peak_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     worker_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss  # the camera worker, joined
@@ -65,6 +68,9 @@ def run(args: argparse.Namespace) -> int:
         "driving_s": round(stats.driving_s, 2),
         "wall_s": round(stats.wall_s, 2),
         "cpu_s": round(cpu, 2),
+        "worker_cpu_s": round(worker_cpu, 2),
+        "cpu_s_per_sim_s": round(cpu / args.duration, 2),  # main process (counts under load)
+        "worker_cpu_s_per_sim_s": round(worker_cpu / args.duration, 2),
         "sim_s_per_wall_s": round(args.duration / stats.wall_s, 3),
         "events": stats.events,
         "events_per_s": round(stats.events / args.duration),

@@ -13,7 +13,10 @@ from steerfuse.config.extract import ExtractParams
 from steerfuse.config.loader import from_mapping
 from steerfuse.config.model import ModelParams
 from steerfuse.config.overlay import read_params_mapping
+from steerfuse.config.robustness import RobustnessParams
+from steerfuse.config.runtime import ExportParams, QuantizationParams, RuntimeParams
 from steerfuse.config.sim import SimParams
+from steerfuse.config.train import TrackingParams, TrainParams
 
 DEFAULT_PARAMS = Path("params.yaml")
 
@@ -24,6 +27,10 @@ class Paths:
 
     bags: str = "data/bags"
     dataset: str = "data/dataset"
+    models: str = "models"
+    metrics: str = "metrics"
+    plots: str = "plots"
+    reports: str = "reports"
 
 
 @dataclass(frozen=True)
@@ -35,6 +42,11 @@ class Params:
     sim: SimParams = field(default_factory=SimParams)
     extract: ExtractParams = field(default_factory=ExtractParams)
     model: ModelParams = field(default_factory=ModelParams)
+    train: TrainParams = field(default_factory=TrainParams)
+    tracking: TrackingParams = field(default_factory=TrackingParams)
+    export: ExportParams = field(default_factory=ExportParams)
+    runtime: RuntimeParams = field(default_factory=RuntimeParams)
+    robustness: RobustnessParams = field(default_factory=RobustnessParams)
 
 
 def load_params(path: str | Path = DEFAULT_PARAMS, *, missing_ok: bool = False) -> Params:
@@ -52,13 +64,19 @@ __all__ = [
     "DEFAULT_PARAMS",
     "Calibration",
     "Camera",
+    "ExportParams",
     "ExtractParams",
     "Extrinsics",
     "ModelParams",
     "Params",
     "Paths",
+    "QuantizationParams",
+    "RobustnessParams",
+    "RuntimeParams",
     "Sequence",
     "SimParams",
     "Topics",
+    "TrackingParams",
+    "TrainParams",
     "load_params",
 ]

@@ -20,18 +20,35 @@ class WorldParams:
     )
     centerline_spacing_m: float = 0.05  # resolution of the centreline the controller follows
     wall_tolerance_m: float = 0.002  # max deviation of the wall polygons from the true offset curve
-    random_radius_m: tuple[float, float] = (4.5, 8.0)  # mean radius range of random tracks
-    random_min_curve_radius_m: float = 1.5  # tightest centreline curve of a random track
-    random_clearance_m: float = 0.6  # free space between non-adjacent wall parts of a random track
+    # Random layouts: a star-shaped polygon, corners filleted, like an F1tenth race track's plan
+    # (hairpins and 90-degree bends of ~0.8-1.3 m centreline radius up to sweepers; reflex
+    # vertices turn against the loop: esses, chicanes)
+    random_corners: tuple[int, int] = (7, 14)  # polygon vertices = corners per lap
+    random_radius_m: tuple[float, float] = (6.0, 10.0)  # distance of the outermost vertices
+    random_inner_fraction: float = 0.35  # vertices at (fraction .. 1) x that distance
+    random_corner_radius_m: tuple[float, float] = (
+        0.8,
+        4.0,
+    )  # centreline radius, log-uniform (steering limit: L / tan(0.4189) = 0.74 m)
+    random_min_straight_m: float = (
+        0.0  # between two corners (0: an esse straight from one to the next)
+    )
+    # a corner tighter than half the width leaves a sharp inner wall corner (180 deg - turn);
+    # a barrier corner sharper than 90 deg does not exist: a tighter hairpin rounds its end
+    sharp_corner_max_turn_deg: float = 90.0
+    random_clearance_m: float = 0.3  # thinnest barrier between two stretches (one air duct / board)
     room_margin_m: float = 4.0  # distance from the track's outer wall to the hall's walls
     room_height_m: float = 3.5  # hall wall height; above it the ceiling
 
     def __post_init__(self) -> None:
         if self.track_width_m <= 0 or self.wall_height_m <= 0:
             raise ValueError("track_width_m and wall_height_m must be positive")
-        lo, hi = self.random_radius_m
-        if not 0 < lo <= hi:
-            raise ValueError("random_radius_m must be (low, high) with 0 < low <= high")
+        for name in ("random_corners", "random_radius_m", "random_corner_radius_m"):
+            lo, hi = getattr(self, name)
+            if not 0 < lo <= hi:
+                raise ValueError(f"{name} must be (low, high) with 0 < low <= high")
+        if self.random_corners[0] < 3 or not 0 < self.random_inner_fraction <= 1:
+            raise ValueError("random_corners needs >= 3; random_inner_fraction in (0, 1]")
 
 
 @dataclass(frozen=True)

@@ -309,6 +309,7 @@ def benchmark(
             parallel[label] = {
                 "events": sum(p["events"] for p in parts),
                 "seconds": max(p["seconds"] for p in parts),
+                "cpu_seconds": max(p["cpu_seconds"] for p in parts),
                 "peak_rss_mb": sum(p["peak_rss_mb"] for p in parts),
             }
         ref = _child(["--reference", str(Path(tmp) / "short.bag"), str(reference_events)])
@@ -325,6 +326,9 @@ def benchmark(
         "peak_rss_mb_short": par_short["peak_rss_mb"],
         "peak_rss_ratio_2x_length": par_long["peak_rss_mb"] / par_short["peak_rss_mb"],
         "workers": 2,
+        # on a shared machine the wall clock measures the neighbours too: what the two
+        # workers would reach with a core each, from the CPU time the slower one used
+        "fast_events_per_s_if_2_free_cores": par_long["events"] / par_long["cpu_seconds"],
         "fast_events_per_s_one_process": long["events_per_s"],
         "speedup_one_process": long["events_per_s"] / ref["events_per_s"],
         "peak_rss_mb_one_process": long["peak_rss_mb"],

@@ -9,6 +9,11 @@ memory depends on the horizon, never on the bag's length.
 
 A splitter may own only a range of windows (one worker's share of a bag): events of other
 windows are ignored, so that workers reading overlapping stretches count each event once.
+
+Packets are handled in blocks of `block_events` (a 10 M events/s DAVIS stream comes in
+~300 k-event messages): each block's temporaries stay in cache through the bounds check,
+the cut at the stamps and the binning. Bins are computed only for events a window takes;
+a block that lies wholly in other shares' windows costs a min and a max.
 """
 
 from __future__ import annotations
@@ -74,8 +79,8 @@ class WindowSplitter:
     clock_offset_ns: int = 0  # bag time - stamp
     owned: tuple[int, int] | None = None  # windows [lo, hi) this splitter answers for
     counters: WindowCounters = field(default_factory=WindowCounters)
-    # events handled per step: ~32 k keeps a block's temporaries in L2 (measured ~1/3 less
-    # CPU per event than whole 300 k-event packets); any size gives the same frames
+    # events handled per step: 32 k keeps a block's temporaries in L2 (measured: 16% less
+    # CPU for the event path than whole 340 k-event packets); any size, the same result
     block_events: int = 32768
 
     def __post_init__(self) -> None:
@@ -166,14 +171,14 @@ class WindowSplitter:
                 if e > s:
                     idx = self._window(k0 + j, x, y, p, t, s, e, idx)
             return
-        self._unordered = True
+        self._unordered = True  # not in time order: sort the block by window
         idx = event_index(x, y, p, self.spec)
         w = np.searchsorted(b, t, side="right") - 1
         order = np.argsort(w, kind="stable")
         w, idx, t = w[order], idx[order], t[order]
         starts = np.flatnonzero(np.r_[True, w[1:] != w[:-1]])
         ends = np.r_[starts[1:], len(w)]
-        for s, e in zip(starts, ends, strict=True):
+        for s, e in zip(starts, ends, strict=True):  # (bins given: x, y, p are not read)
             self._window(int(w[s]), x, y, p, t, s, e, idx)
 
     def _pieces_in_windows(self, t: np.ndarray, edges: np.ndarray, k0: int) -> bool:

@@ -18,12 +18,15 @@ is lost.
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
 
 import numpy as np
 
 REPRESENTATIONS = ("counts_time", "counts", "time_bins")
-_NO_EVENT = np.iinfo(np.int64).min
+_U16_MAX = int(np.iinfo(np.uint16).max)
+_LITTLE_ENDIAN = sys.byteorder == "little"
+_PAIR = {2: np.uint32, 4: np.uint64}  # count itemsize -> an (off, on) pair as one integer
 
 
 @dataclass(frozen=True)
@@ -110,10 +113,14 @@ class EventAccumulator:
 
     Counts and latest times are scattered straight into compact per-window buffers with
     `ufunc.at` (no full-size temporary per packet), and the buffers are reused for the
-    next window. At typical rates a window holds about as many events as the sensor has
-    pixels, so the per-window work (clearing, converting) is kept small too: counts are
-    uint16 until a window holds 65,536 events (then uint32, so nothing wraps), latest
-    times int32 per pixel, the scratch buffer reused.
+    next window. The scatter is bound by cache misses, so the buffers are kept small:
+    counts are uint16 for as long as no pixel can have reached 65,535 (the largest count
+    is looked at only when the events being added could make one wrap; then uint32), and
+    latest times are int32 relative to the window start. Widening every busy window
+    (> 65,535 events) into a uint32 copy cost ~15% of extraction's CPU time; absolute int64
+    times, which save a per-event subtraction, measured slower for the same reason. At
+    typical rates a window holds about as many events as the sensor has pixels, so the
+    per-window work (clearing, converting) is kept to a few vectorised passes.
     """
 
     def __init__(self, spec: EventFrameSpec, t_start_ns: int, t_end_ns: int) -> None:
@@ -133,6 +140,7 @@ class EventAccumulator:
             raise ValueError("a window must end after it starts")
         self.t_start_ns, self.t_end_ns, self.n_events = int(t_start_ns), int(t_end_ns), 0
         self._counts = self._narrow
+        self._room = _U16_MAX  # events that can be added before a uint16 count could wrap
         dtype = None
         if self.spec.representation == "counts_time":
             # latest time relative to the window start; int32 unless the window is > 2.1 s
@@ -152,9 +160,15 @@ class EventAccumulator:
         n = len(idx)
         if n == 0:
             return
-        if self._counts is self._narrow and self.n_events + n > np.iinfo(np.uint16).max:
-            self._wide = self._narrow.astype(np.uint32)
-            self._counts = self._wide
+        if n > self._room and self._counts is self._narrow:
+            # no count can pass the largest one by more than the events still to come
+            self._room = _U16_MAX - int(self._narrow.max())
+            if n > self._room:  # a pixel near 65,535 events: count in uint32 from now on
+                if self._wide is None:
+                    self._wide = np.empty(self._narrow.shape, np.uint32)
+                np.copyto(self._wide, self._narrow)
+                self._counts = self._wide
+        self._room -= n
         self.n_events += n
         if self._last is not None:
             rel = np.empty(n, self._last.dtype)
@@ -185,29 +199,38 @@ class EventAccumulator:
         spec = self.spec
         h, w = spec.out_height, spec.out_width
         top = spec.max_value
-        out = np.zeros((spec.channels, h, w), spec.dtype)
         if self.n_events == 0:
             self._clean = True
-            return out, 0
-        scale = np.float32((top - 1) / (self.t_end_ns - self.t_start_ns))
+            return np.zeros((spec.channels, h, w), spec.dtype), 0
+        out = np.empty((spec.channels, h, w), spec.dtype)  # every channel is written below
         counts = self._counts
         saturated = 0
         if counts.max() > top:
-            saturated = int(np.count_nonzero(counts > top))
-            np.minimum(counts, top, out=counts)
-        pol = counts.reshape(spec.bins, h, w, 2)
-        for k in range(spec.bins):  # polarity 1 = on: channels on, off per bin
-            np.copyto(out[2 * k], pol[k, :, :, 1], casting="unsafe")
-            np.copyto(out[2 * k + 1], pol[k, :, :, 0], casting="unsafe")
+            over = counts > top
+            saturated = int(np.count_nonzero(over))
+            np.copyto(counts, top, where=over)  # (np.minimum is 2x slower on uint16)
+        # bins interleave polarity (off 0, on 1); channels are on, off per time bin
+        on, off = out[0 : 2 * spec.bins : 2], out[1 : 2 * spec.bins : 2]
+        if _LITTLE_ENDIAN:
+            # a pixel's (off, on) pair read as one integer twice as wide: off is the low
+            # half, on the high half; de-interleaving by shifts is 2x faster than strides
+            pairs = counts.view(_PAIR[counts.dtype.itemsize]).reshape(spec.bins, h, w)
+            np.right_shift(pairs, 8 * counts.dtype.itemsize, out=on, casting="unsafe")
+            np.copyto(off, pairs, casting="unsafe")  # the cast keeps the low half (<= top)
+        else:
+            pol = counts.reshape(spec.bins, h, w, 2)
+            np.copyto(on, pol[..., 1], casting="unsafe")
+            np.copyto(off, pol[..., 0], casting="unsafe")
         if self._last is not None:
             if self._q is None:  # reused: a fresh temporary per window would page-fault
                 self._q = np.empty(self._pixels, np.float32)
             # 1 + floor(fraction of the window · (top - 1)) in 1..top-1; no event (-1) → 0
+            scale = np.float32((top - 1) / (self.t_end_ns - self.t_start_ns))
             q = self._q
-            np.copyto(q, self._last, casting="unsafe")
-            q *= scale
+            np.multiply(self._last, scale, out=q, dtype=np.float32)  # float32, as cast first
             q += np.float32(1.0)
-            np.maximum(q, np.float32(0.0), out=q)
+            if scale > 1:  # a window under top - 1 ns: no-event pixels would go negative
+                np.maximum(q, np.float32(0.0), out=q)
             np.copyto(out[2], q.reshape(h, w), casting="unsafe")
         return out, saturated
 

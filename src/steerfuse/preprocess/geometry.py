@@ -38,3 +38,22 @@ def lidar_to_optical(
 
 def camera_matrix(fx: float, fy: float, cx: float, cy: float) -> np.ndarray:
     return np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
+
+
+def moved_pose(
+    rot: np.ndarray,
+    trans: np.ndarray,
+    rpy_deg: Sequence[float] = (0.0, 0.0, 0.0),
+    xyz_m: Sequence[float] = (0.0, 0.0, 0.0),
+) -> tuple[np.ndarray, np.ndarray]:
+    """(R', t') of the camera of pose (R, t) moved along and rotated about its OWN body axes.
+
+    The move is expressed in the camera body frame (x forward, y left, z up: roll, pitch,
+    yaw as in `rotation_rpy`), so "a yaw error of 1 degree" means the same thing whatever the
+    nominal pose. Composed in the optical frame — p' = M (p - Q d), M = Q Rd^T Q^T — so a
+    zero move returns (R, t) bit for bit: the robustness study's baseline is the dataset.
+    """
+    r_delta = rotation_rpy(*np.deg2rad(np.asarray(rpy_deg, dtype=float)))
+    m = OPTICAL_FROM_BODY @ r_delta.T @ OPTICAL_FROM_BODY.T
+    shift = OPTICAL_FROM_BODY @ np.asarray(xyz_m, dtype=float)
+    return m @ np.asarray(rot, float), m @ (np.asarray(trans, float) - shift)

@@ -15,7 +15,7 @@ project. This is exact for any depth.
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -24,7 +24,7 @@ from steerfuse.config.common import Camera
 from steerfuse.config.sim import RendererParams, TextureParams, WorldParams
 from steerfuse.preprocess.geometry import camera_matrix, lidar_to_optical
 from steerfuse.sim import textures
-from steerfuse.sim.raycast import cast_pairs, column_candidates
+from steerfuse.sim.raycast import cast_columns
 from steerfuse.sim.track import Track
 
 WALL_LEVELS = 6
@@ -47,6 +47,7 @@ class View:
     sr: np.ndarray
     v_top: np.ndarray  # virtual rows where the wall's top and bottom are
     v_bot: np.ndarray
+    cache: dict = field(default_factory=dict)  # per-column texture maps, flows (shared by bands)
 
 
 @dataclass(frozen=True)
@@ -102,6 +103,15 @@ def make_lens(camera: Camera, xyz_m, rpy_deg, margin_px: int) -> Lens:
     return Lens(fx, fy, cx, cy, width, height, map_x, map_y, np.deg2rad(yaw_deg))
 
 
+def _ceil_row(v: float, n_rows: int) -> int:
+    """ceil(v) clipped to [0, n_rows] (inf and nan included)."""
+    if not v > 0:
+        return 0
+    if v >= n_rows:
+        return n_rows
+    return int(np.ceil(v))
+
+
 class Renderer:
     """Renders the sensor image (uint16, linear intensity) for a car pose."""
 
@@ -129,6 +139,9 @@ class Renderer:
         self.rows32 = np.arange(lens.height, dtype=np.float32)[:, None]
         self._seg_len = {id(g): g.length for g in (track.walls, track.room)}
         self._zeros = np.zeros(lens.width, dtype=np.int64)
+        self._inf = np.full(lens.width, np.inf)
+        corners = track.room.a
+        self._room_box = (corners.min(axis=0).tolist(), corners.max(axis=0).tolist())
         self._build_textures(track, world, tex, rng)
         self.bands = self._bands(params.bands)
         step = params.flow_grid_step_px
@@ -139,9 +152,11 @@ class Renderer:
                 [b.v1 - 1 for b in self.bands],
             ]
         )
-        self._flow_cache: dict = {}
+        self._flow_grid()
         w = lens.width
         self._floor_consts = (np.full(w, np.inf), np.zeros(w, dtype=np.int64), np.full(w, lens.cy))
+        horizon32, horizon_row = np.full(w, lens.cy, np.float32), _ceil_row(lens.cy, lens.height)
+        self._floor_rows = (horizon32, horizon32, *[horizon_row] * 4)
 
     # --- textures -------------------------------------------------------------------
     def _build_textures(self, track: Track, world: WorldParams, tex: TextureParams, rng) -> None:
@@ -201,86 +216,92 @@ class Renderer:
         """Per virtual column: depth of the nearest wall, arc coordinate on it, which wall."""
         f = np.array([np.cos(heading), np.sin(heading)])
         left = np.array([-np.sin(heading), np.cos(heading)])
-        dirs = f[None, :] + self.a_u[:, None] * left[None, :]
         lens = self.lens
-        rays, cand = column_candidates(
-            origin, heading, lens.cx, lens.fx, lens.width, segs.a, segs.b
-        )
-        z, seg, mu = cast_pairs(origin, dirs, segs.a, segs.b, rays, cand)
-        hit = seg >= 0
-        gi = np.where(hit, seg, 0)
+        z, seg, mu = cast_columns(origin, heading, self.a_u, lens.cx, lens.fx, segs.a, segs.b)
+        gi = np.maximum(seg, 0)
         s = segs.s0[gi] + mu * self._seg_len[id(segs)][gi]
         return z, s, segs.wall[gi], f, left
 
     def _room_columns(self, origin: np.ndarray, f: np.ndarray, left: np.ndarray):
         """Depth and perimeter coordinate where each column's ray leaves the (rectangular) hall."""
-        corners = self.track.room.a
-        lo, hi = corners.min(axis=0), corners.max(axis=0)
+        (x0, y0), (x1, y1) = self._room_box
+        ox, oy = float(origin[0]), float(origin[1])
         dx = f[0] + self.a_u * left[0]
         dy = f[1] + self.a_u * left[1]
-        with np.errstate(divide="ignore"):
-            tx = np.where(dx > 0, (hi[0] - origin[0]) / dx, (lo[0] - origin[0]) / dx)
-            ty = np.where(dy > 0, (hi[1] - origin[1]) / dy, (lo[1] - origin[1]) / dy)
-        tx = np.where(dx == 0, np.inf, tx)
-        ty = np.where(dy == 0, np.inf, ty)
+        tx = np.divide(np.where(dx > 0, x1 - ox, x0 - ox), dx, out=self._inf.copy(), where=dx != 0)
+        ty = np.divide(np.where(dy > 0, y1 - oy, y0 - oy), dy, out=self._inf.copy(), where=dy != 0)
         t = np.minimum(tx, ty)
-        px, py = origin[0] + t * dx, origin[1] + t * dy
-        w, h = hi - lo
+        px, py = ox + t * dx, oy + t * dy
+        w, h = x1 - x0, y1 - y0
         s = np.where(
             tx < ty,
-            np.where(dx > 0, w + (py - lo[1]), 2 * w + h + (hi[1] - py)),
-            np.where(dy > 0, w + h + (hi[0] - px), px - lo[0]),
+            np.where(dx > 0, w + (py - y0), 2 * w + h + (y1 - py)),
+            np.where(dy > 0, w + h + (x1 - px), px - x0),
         )
         return t, s
 
-    def _strip_maps(self, atlas, z, s, strip, texel_s, texel_z, top_z, rows, clamp_top):
-        """remap() coordinates (one CV_32FC2 map) of `rows` for columns seeing a strip at depth z, arc s."""
+    def _strip_columns(self, atlas, z, s, strip, texel_s, texel_z, top_z, clamp_top):
+        """Per column of one view: atlas x, and y = row_slope * r_v + base (float32)."""
         zf = np.where(np.isfinite(z), z, 1e3)
         level = np.floor(np.log2(zf / (self.lens.fx * texel_z)))
-        level = np.clip(level, 0, atlas.n_levels - 1).astype(np.int64)
+        np.maximum(level, 0, out=level)
+        np.minimum(level, atlas.n_levels - 1, out=level)
         scale = np.exp2(level)
+        level = level.astype(np.int64)
         ks, kz = 1.0 / (texel_s * scale), 1.0 / (texel_z * scale)
         y0 = atlas.y0[level, strip]
+        x = (atlas.pad + s * ks - 0.5).astype(np.float32)
+        slope = (zf * kz).astype(np.float32)
         base = (y0 + (top_z - self.h) * kz - 0.5).astype(np.float32)
-        r = self.r_v32[rows]
-        xy = np.empty((len(r), len(z), 2), dtype=np.float32)
-        xy[:, :, 0] = (atlas.pad + s * ks - 0.5).astype(np.float32)[None, :]
-        my = xy[:, :, 1]
-        np.multiply(r[:, None], (zf * kz).astype(np.float32)[None, :], out=my)
-        my += base[None, :]
-        if clamp_top:
-            np.maximum(my, (y0 - atlas.top_pad + 0.5).astype(np.float32)[None, :], out=my)
-        return xy
+        top = (y0 - atlas.top_pad + 0.5).astype(np.float32) if clamp_top else None
+        return x, slope, base, top
+
+    def _strip_maps(self, cols, rows: slice) -> tuple[np.ndarray, np.ndarray]:
+        """remap() coordinates (x and y maps, float32) of virtual `rows` for one view's columns."""
+        x, slope, base, top = cols
+        r = self.r_v32[rows, None]
+        mx = np.empty((len(r), len(x)), dtype=np.float32)
+        mx[:] = x
+        my = np.multiply(r, slope)
+        my += base
+        if top is not None:
+            np.maximum(my, top, out=my)
+        return mx, my
 
     def _floor(self, view: View, v0: int, v1: int, out: np.ndarray) -> None:
         """Fill `out` with the floor in virtual rows [v0, v1) (one perspective warp per mip band)."""
         lens, h = self.lens, self.h
-        p = np.mod(view.origin, self.floor_tile_m)
-        f, left = view.f, view.left
+        px, py = np.mod(view.origin, self.floor_tile_m).tolist()
+        fx_, fy_ = view.f.tolist()
+        lx, ly = view.left.tolist()
         for b0, b1, level in self._floor_bands:
             a0, a1 = max(b0, v0), min(b1, v1)
             if a1 <= a0:
                 continue
             k = 1.0 / (self.floor_texel * 2**level)
             # homogeneous weight w = r_v = (v - cy)/fy; (world * w) is affine in (u, v)
-            w_row = np.array([0.0, 1.0 / lens.fy, (a0 - lens.cy) / lens.fy])
-            rows = []
-            for axis in range(2):
-                wx = np.array(
+            c = (a0 - lens.cy) / lens.fy
+            hx = h * lens.cx / lens.fx
+            m = np.array(
+                [
                     [
-                        -h * left[axis] / lens.fx,
-                        p[axis] / lens.fy,
-                        p[axis] * (a0 - lens.cy) / lens.fy
-                        + h * f[axis]
-                        + h * left[axis] * lens.cx / lens.fx,
-                    ]
-                )
-                rows.append(wx * k - 0.5 * w_row)
-            m = np.stack([rows[0], rows[1], w_row])
-            out[a0 - v0 : a1 - v0] = cv2.warpPerspective(
+                        -h * lx / lens.fx * k,
+                        px / lens.fy * k - 0.5 / lens.fy,
+                        (px * c + h * fx_ + lx * hx) * k - 0.5 * c,
+                    ],
+                    [
+                        -h * ly / lens.fx * k,
+                        py / lens.fy * k - 0.5 / lens.fy,
+                        (py * c + h * fy_ + ly * hx) * k - 0.5 * c,
+                    ],
+                    [0.0, 1.0 / lens.fy, c],
+                ]
+            )
+            cv2.warpPerspective(
                 self.floor_levels[level],
                 m,
                 (lens.width, a1 - a0),
+                dst=out[a0 - v0 : a1 - v0],
                 flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
                 borderMode=cv2.BORDER_WRAP,
             )
@@ -314,7 +335,9 @@ class Renderer:
         f = np.array([np.cos(heading), np.sin(heading)])
         left = np.array([-np.sin(heading), np.cos(heading)])
         inf, zero, horizon = self._floor_consts
-        return View(self._origin(x, y, yaw), f, left, inf, zero, zero, inf, zero, horizon, horizon)
+        origin = self._origin(x, y, yaw)
+        cache = {"rows": self._floor_rows}
+        return View(origin, f, left, inf, zero, zero, inf, zero, horizon, horizon, cache)
 
     def view(self, x: float, y: float, yaw: float) -> View:
         """Cast every column for the car at (x, y, yaw)."""
@@ -323,80 +346,116 @@ class Renderer:
         heading = yaw + lens.yaw
         z, s, wall, f, left = self._columns(origin, heading, self.track.walls)
         zr, sr = self._room_columns(origin, f, left)
-        with np.errstate(divide="ignore"):
-            v_top = lens.cy + lens.fy * (h - self.wall_h) / z
-            v_bot = lens.cy + lens.fy * h / z
+        v_top = lens.cy + lens.fy * (h - self.wall_h) / z  # z > 0, inf where no wall
+        v_bot = lens.cy + lens.fy * h / z
         return View(origin, f, left, z, s, wall, zr, sr, v_top, v_bot)
+
+    def _view_columns(self, view: View, kind: str):
+        """Texture columns of the hall or the walls for this view (computed once per view)."""
+        cols = view.cache.get(kind)
+        if cols is None:
+            if kind == "room":
+                cols = self._strip_columns(
+                    self.room_atlas,
+                    view.zr,
+                    view.sr,
+                    self._zeros,
+                    self.room_texel_s,
+                    self.room_texel_z,
+                    self.room_h,
+                    clamp_top=True,
+                )
+            else:
+                cols = self._strip_columns(
+                    self.walls_atlas,
+                    view.z,
+                    view.s,
+                    view.wall,
+                    self.wall_texel_s[view.wall],
+                    self.wall_texel_z,
+                    self.wall_h,
+                    clamp_top=False,
+                )
+                # and the rows the walls span, in the float32 of the row grid
+                view.cache["rows"] = (
+                    view.v_top.astype(np.float32),
+                    view.v_bot.astype(np.float32),
+                    _ceil_row(view.v_top.min(), self.lens.height),
+                    _ceil_row(view.v_top.max(), self.lens.height),
+                    _ceil_row(view.v_bot.min(), self.lens.height),
+                    _ceil_row(view.v_bot.max(), self.lens.height),
+                )
+            view.cache[kind] = cols
+        return cols
 
     def render_virtual(self, view: View, v0: int = 0, v1: int | None = None) -> np.ndarray:
         """Virtual rows [v0, v1): the hall above the wall tops, the walls, the floor below."""
         n_rows = self.lens.height
         v1 = n_rows if v1 is None else v1
-        v_top, v_bot = view.v_top, view.v_bot
-        r1 = min(int(np.clip(np.ceil(v_top.max()), 0, n_rows)), v1)
-        w0 = max(int(np.clip(np.ceil(v_top.min()), 0, n_rows)), v0)
-        w1 = min(int(np.clip(np.ceil(v_bot.max()), 0, n_rows)), v1)
-        f0 = max(int(np.clip(np.ceil(v_bot.min()), 0, n_rows)), v0)
+        if "rows" not in view.cache:
+            self._view_columns(view, "wall")
+        top32, bot32, top_lo, top_hi, bot_lo, bot_hi = view.cache["rows"]
+        r1 = min(top_hi, v1)
+        w0 = max(top_lo, v0)
+        w1 = min(bot_hi, v1)
+        f0 = max(bot_lo, v0)
         img = np.empty((v1 - v0, self.lens.width), dtype=np.uint16)
         rows_v = self.rows32
         if r1 > v0:
-            xy = self._strip_maps(
-                self.room_atlas,
-                view.zr,
-                view.sr,
-                self._zeros,
-                self.room_texel_s,
-                self.room_texel_z,
-                self.room_h,
-                slice(v0, r1),
-                clamp_top=True,
-            )
-            img[: r1 - v0] = cv2.remap(
-                self.room_atlas.image, xy, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+            mx, my = self._strip_maps(self._view_columns(view, "room"), slice(v0, r1))
+            cv2.remap(
+                self.room_atlas.image,
+                mx,
+                my,
+                cv2.INTER_LINEAR,
+                dst=img[: r1 - v0],
+                borderMode=cv2.BORDER_REPLICATE,
             )
         if w1 > w0:
-            xy = self._strip_maps(
-                self.walls_atlas,
-                view.z,
-                view.s,
-                view.wall,
-                self.wall_texel_s[view.wall],
-                self.wall_texel_z,
-                self.wall_h,
-                slice(w0, w1),
-                clamp_top=False,
-            )
+            mx, my = self._strip_maps(self._view_columns(view, "wall"), slice(w0, w1))
             band = cv2.remap(
-                self.walls_atlas.image, xy, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+                self.walls_atlas.image, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
             )
             rv = rows_v[w0:w1]
-            mask = (rv >= v_top.astype(np.float32)[None, :]) & (
-                rv < v_bot.astype(np.float32)[None, :]
-            )
+            mask = (rv >= top32) & (rv < bot32)
             np.copyto(img[w0 - v0 : w1 - v0], band, where=mask)
         if f0 < v1:
-            floor = np.empty((v1 - f0, self.lens.width), dtype=np.uint16)
-            self._floor(view, f0, v1, floor)
             split = min(max(w1, f0), v1)
             if split > f0:
-                mask = rows_v[f0:split] >= v_bot.astype(np.float32)[None, :]
+                floor = np.empty((v1 - f0, self.lens.width), dtype=np.uint16)
+                self._floor(view, f0, v1, floor)
+                mask = rows_v[f0:split] >= bot32
                 np.copyto(img[f0 - v0 : split - v0], floor[: split - f0], where=mask)
-            img[split - v0 :] = floor[split - f0 :]
+                img[split - v0 :] = floor[split - f0 :]
+            else:
+                self._floor(view, f0, v1, img[f0 - v0 :])
         return img
 
     def _bands(self, count: int) -> list[Band]:
         """Split the sensor rows into `count` bands, each with its own lens maps."""
-        lens = self.lens
-        h = lens.map_y.shape[0]
+        h = self.lens.map_y.shape[0]
         edges = np.linspace(0, h, count + 1).round().astype(int)
-        bands = []
-        for a, b in itertools.pairwise(edges):
-            my = lens.map_y[a:b]
-            v0 = int(max(0, np.floor(my.min()) - 1))
-            v1 = int(min(lens.height, np.ceil(my.max()) + 2))
-            maps = cv2.convertMaps(lens.map_x[a:b], my - np.float32(v0), cv2.CV_16SC2)
-            bands.append(Band(len(bands), slice(int(a), int(b)), v0, v1, maps))
-        return bands
+        self._groups: dict[tuple[int, int], Band] = {}
+        return [self._band(k, int(a), int(b)) for k, (a, b) in enumerate(itertools.pairwise(edges))]
+
+    def _band(self, index: int, a: int, b: int) -> Band:
+        lens = self.lens
+        my = lens.map_y[a:b]
+        v0 = int(max(0, np.floor(my.min()) - 1))
+        v1 = int(min(lens.height, np.ceil(my.max()) + 2))
+        # float maps: OpenCV's 16-bit remap is faster with them than with fixed-point ones
+        maps = (np.ascontiguousarray(lens.map_x[a:b]), my - np.float32(v0))
+        return Band(index, slice(a, b), v0, v1, maps)
+
+    def group(self, first: int, last: int) -> Band:
+        """Bands first..last (adjacent) as one: rendered, remapped and sensed in one go."""
+        if first == last:
+            return self.bands[first]
+        key = (first, last)
+        if key not in self._groups:
+            rows = slice(self.bands[first].rows.start, self.bands[last].rows.stop)
+            self._groups[key] = self._band(-1, rows.start, rows.stop)
+        return self._groups[key]
 
     def render_band(self, view: View, band: Band) -> np.ndarray:
         """Sensor rows of `band` (uint16) for the view."""
@@ -410,37 +469,58 @@ class Renderer:
         view = self.view(x, y, yaw)
         return np.vstack([self.render_band(view, band) for band in self.bands])
 
+    # --- image motion ---------------------------------------------------------------
+    def _flow_grid(self) -> None:
+        """The static parts of the motion field on the grid of rows x columns it is bounded on."""
+        lens, rows = self.lens, self._flow_rows
+        step = self.params.flow_grid_step_px
+        self._flow_cols = np.unique(np.r_[np.arange(0, lens.width, step), lens.width - 1])
+        x = (self._flow_cols - lens.cx) / lens.fx
+        y = self.r_v[rows]
+        self._flow_x = x[None, :]
+        self._flow_1x2 = (1.0 + x * x)[None, :]
+        self._flow_y = y[:, None]
+        self._flow_xy = x[None, :] * y[:, None]
+        self._flow_rv = rows[:, None].astype(float)
+        # inverse depth of the floor (0 above the horizon: the hall, at infinity for a floor view)
+        self._flow_inv_floor = np.where(y > 0, y / self.h, 0.0)[:, None]
+        self._flow_floor_inv = np.broadcast_to(self._flow_inv_floor, (len(y), len(x)))
+        self._flow_band_rows = [
+            (int(np.searchsorted(rows, b.v0)), int(np.searchsorted(rows, b.v1))) for b in self.bands
+        ]
+
     def band_flows(self, view: View, speed: float, yaw_rate: float) -> list[float]:
         """Largest image motion (px/s) of each band's virtual rows (computed once per view)."""
-        key = (speed, yaw_rate)
-        cached = self._flow_cache.get(id(view))
-        if cached is not None and cached[0] == key and cached[1] is view:
-            return cached[2]
-        flows = self._row_flows(view, speed, yaw_rate)
-        rows = self._flow_rows
-        out = [float(flows[(rows >= b.v0) & (rows < b.v1)].max(initial=0.0)) for b in self.bands]
-        self._flow_cache = {id(view): (key, view, out)}
+        key = ("flows", speed, yaw_rate)
+        cached = view.cache.get("flows")
+        if cached is not None and cached[0] == key:
+            return cached[1]
+        sq = self._row_flows_sq(view, speed, yaw_rate)
+        out = [float(np.sqrt(sq[a:b].max(initial=0.0))) for a, b in self._flow_band_rows]
+        view.cache["flows"] = (key, out)
         return out
 
     def max_flow(self, view: View, speed: float, yaw_rate: float) -> float:
         """Largest image motion (px/s) anywhere in the virtual image."""
-        return float(self._row_flows(view, speed, yaw_rate).max())
+        return float(np.sqrt(self._row_flows_sq(view, speed, yaw_rate).max()))
 
-    def _row_flows(self, view: View, speed: float, yaw_rate: float) -> np.ndarray:
-        """Max image motion (px/s) per grid row `self._flow_rows`, for the given car motion."""
-        rows = self._flow_rows
+    def _inverse_depth(self, view: View) -> np.ndarray:
+        """1 / depth on the flow grid: hall above the wall tops, walls, floor below."""
+        if view.z is self._floor_consts[0]:
+            return self._flow_floor_inv
+        c = self._flow_cols
+        iz, izr = 1.0 / view.z[c], 1.0 / view.zr[c]  # depths > 0, inf where nothing
+        rv = self._flow_rv
+        return np.where(
+            rv < view.v_top[c], izr, np.where(rv < view.v_bot[c], iz, self._flow_inv_floor)
+        )
+
+    def _row_flows_sq(self, view: View, speed: float, yaw_rate: float) -> np.ndarray:
+        """Squared max image motion (px/s)^2 per grid row `self._flow_rows`."""
         if speed == 0.0 and yaw_rate == 0.0:
-            return np.zeros(len(rows))
-        lens, step = self.lens, self.params.flow_grid_step_px
-        cols = np.unique(np.r_[np.arange(0, lens.width, step), lens.width - 1])
-        x = (cols - lens.cx) / lens.fx
-        y = self.r_v[rows]
-        z, zr = view.z[cols], view.zr[cols]
-        vt, vb = view.v_top[cols], view.v_bot[cols]
-        rv = rows[:, None].astype(float)
-        with np.errstate(divide="ignore"):
-            zf = np.where(y > 0, self.h / y, np.inf)[:, None]
-        depth = np.where(rv < vt[None, :], zr[None, :], np.where(rv < vb[None, :], z[None, :], zf))
+            return np.zeros(len(self._flow_rows))
+        lens = self.lens
+        inv = self._inverse_depth(view)
         # camera velocity (virtual optical frame) from the rear-axle speed and yaw rate
         vx = speed - yaw_rate * self.cam[1]
         vy = yaw_rate * self.cam[0]
@@ -448,9 +528,13 @@ class Renderer:
         tz = cy * vx + sy * vy
         tx = -(-sy * vx + cy * vy)
         om_y = -yaw_rate
-        inv = 1.0 / depth
-        xg = x[None, :]
-        yg = y[:, None]
-        du = lens.fx * ((-tx + xg * tz) * inv - (1 + xg * xg) * om_y)
-        dv = lens.fy * (yg * tz * inv - xg * yg * om_y)
-        return np.sqrt(np.max(du * du + dv * dv, axis=1))
+        du = (tz * self._flow_x - tx) * inv
+        du -= om_y * self._flow_1x2
+        du *= lens.fx
+        dv = (tz * self._flow_y) * inv
+        dv -= om_y * self._flow_xy
+        dv *= lens.fy
+        du *= du
+        dv *= dv
+        du += dv
+        return du.max(axis=1)

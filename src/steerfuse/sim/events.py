@@ -36,6 +36,29 @@ class _Pending:
     pol: np.ndarray
 
 
+# Events before packing: (pixel index y * width + x int64, t_us int64, polarity uint8), unsorted.
+RawEvents = tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
+def empty_raw() -> RawEvents:
+    return np.empty(0, np.int64), np.empty(0, np.int64), np.empty(0, np.uint8)
+
+
+def concat_raw(parts: list[RawEvents]) -> RawEvents:
+    parts = [q for q in parts if len(q[0])]
+    if not parts:
+        return empty_raw()
+    if len(parts) == 1:
+        return parts[0]
+    return tuple(np.concatenate(x) for x in zip(*parts, strict=True))
+
+
+def _runs(rows: np.ndarray) -> list[tuple[int, int]]:
+    """Sorted row indices -> [start, stop) runs of consecutive rows."""
+    cuts = np.flatnonzero(np.diff(rows) != 1) + 1
+    return [(int(r[0]), int(r[-1]) + 1) for r in np.split(rows, cuts)]
+
+
 class EventSensor:
     """State of all pixels; feed it log-intensity frames with their times."""
 
@@ -56,15 +79,14 @@ class EventSensor:
         self._neg_c_off = -self.c_off
         self.ref: np.ndarray | None = None
         self.prev: np.ndarray | None = None
-        self.t_prev = 0.0
+        self.t_row = np.zeros(height)  # time of each row's last frame (rows advance on their own)
         self.last_event = np.full(self.n, -np.inf)
 
     def reset(self, log_frame: np.ndarray, t: float) -> None:
         """Start with every pixel's reference at the current intensity (no initial burst)."""
         self.ref = log_frame.ravel().astype(np.float32)
         self.prev = self.ref.copy()
-        self.t_start = t
-        self.t_prev: dict[tuple[int, int], float] = {}
+        self.t_row = np.full(self.height, float(t))
 
     def step(
         self,
@@ -77,7 +99,7 @@ class EventSensor:
     ) -> np.ndarray:
         """Events in (t_prev, t] of the pixels in `rows` (default all), whose log intensity at t is `log_frame`.
 
-        Row bands advance independently (each keeps its own t_prev); pixels never interact.
+        Rows advance independently (each keeps the time of its last frame); pixels never interact.
         With `noise=False` only scene events (draw the background activity with `noise()`);
         with `sort=False` the events are not yet in time order.
         """
@@ -85,78 +107,119 @@ class EventSensor:
             self.reset(log_frame, t)
             return empty_events()
         a, b = (0, self.height) if rows is None else (rows.start, rows.stop)
+        t_rows = self.t_row[a:b].copy()
+        parts = [self.scene_events(log_frame, t, slice(a, b))]
+        if noise:
+            for t0 in np.unique(t_rows):  # rows that last stepped together
+                (sel,) = np.nonzero(t_rows == t0)
+                for r0, r1 in _runs(sel + a):
+                    parts.append(self._noise_raw(t0, t, r0 * self.width, r1 * self.width))
+        return self.pack(*concat_raw(parts), sort=sort)
+
+    def scene_events(self, log_frame: np.ndarray, t: float, rows: slice) -> RawEvents:
+        """Scene events (raw, unsorted) of the pixels in `rows` since each row's last frame."""
+        a, b = rows.start, rows.stop
         sl = slice(a * self.width, b * self.width)
         cur = log_frame.ravel().astype(np.float32, copy=False)
-        t0 = self.t_prev.get((a, b), self.t_start)
-        scene = self._scene_events(cur, t0, t - t0, sl)
+        t_rows = self.t_row[a:b]
+        t0 = float(t_rows[0])
+        if t_rows.min() == t_rows.max():
+            ev = self._scene_events(cur, t0, t - t0, sl)
+        else:  # rows last rendered at different times: each pixel interpolates from its own
+            ev = self._scene_events(cur, t_rows, t - t_rows, sl)
         self.prev[sl] = cur
-        self.t_prev[(a, b)] = t
-        if noise:
-            extra = self._noise_events(t0, t - t0, sl.stop - sl.start)
-            scene = _Pending(
-                np.concatenate([scene.pixel, extra.pixel + sl.start]),
-                np.concatenate([scene.t, extra.t]),
-                np.concatenate([scene.pol, extra.pol]),
-            )
-        t_us = np.floor(scene.t * 1e6).astype(np.int64)
-        return self.pack(scene.pixel, t_us, scene.pol, sort=sort)
+        self.t_row[a:b] = t
+        return ev
+
+    def hold(self, t: float, rows: slice) -> None:
+        """The pixels in `rows` saw the same image until t as at their last frame: no events."""
+        self.t_row[rows] = t
 
     def noise(self, t0: float, t1: float) -> np.ndarray:
         """Background-activity events of all pixels in (t0, t1] (unsorted)."""
-        extra = self._noise_events(t0, t1 - t0, self.n)
-        return self.pack(
-            extra.pixel, np.floor(extra.t * 1e6).astype(np.int64), extra.pol, sort=False
-        )
+        return self.pack(*self.noise_raw(t0, t1), sort=False)
+
+    def noise_raw(self, t0: float, t1: float) -> RawEvents:
+        """Background-activity events of all pixels in (t0, t1] (raw, unsorted)."""
+        return self._noise_raw(t0, t1, 0, self.n)
+
+    def _noise_raw(self, t0: float, t1: float, first: int, stop: int) -> RawEvents:
+        extra = self._noise_events(t0, t1 - t0, stop - first)
+        return extra.pixel + first, np.floor(extra.t * 1e6).astype(np.int64), extra.pol
 
     def pack(
         self, pixel: np.ndarray, t_us: np.ndarray, pol: np.ndarray, *, sort: bool = True
     ) -> np.ndarray:
         """EVENT_DTYPE array, sorted by time, then pixel (the readout order within a microsecond)."""
-        order = np.argsort(t_us * self.n + pixel, kind="stable") if sort else slice(None)
+        if sort:
+            order = np.argsort(t_us * self.n + pixel, kind="stable")
+            pixel, t_us, pol = pixel[order], t_us[order], pol[order]
         out = np.empty(len(t_us), dtype=EVENT_DTYPE)
-        px = pixel[order]
-        out["x"] = px % self.width
-        out["y"] = px // self.width
-        out["t_us"] = t_us[order]
-        out["polarity"] = pol[order]
+        y, x = np.divmod(pixel, self.width)
+        out["x"] = x
+        out["y"] = y
+        out["t_us"] = t_us
+        out["polarity"] = pol
         return out
 
-    def _scene_events(self, cur: np.ndarray, t0: float, dt: float, sl: slice) -> _Pending:
-        ref, prev, c_on, c_off = self.ref[sl], self.prev[sl], self.c_on[sl], self.c_off[sl]
+    def _scene_events(self, cur: np.ndarray, t0, dt, sl: slice) -> RawEvents:
+        """Events of the pixels in `sl` between t0 and t0 + dt (scalars, or arrays per row)."""
+        ref = self.ref[sl]
         diff = cur - ref
-        idx = np.flatnonzero((diff >= c_on) | (diff <= self._neg_c_off[sl]))
-        if len(idx) == 0 or dt <= 0:
-            return _Pending(np.empty(0, np.int64), np.empty(0), np.empty(0, np.uint8))
-        d = diff[idx].astype(np.float64)
+        hit = diff >= self.c_on[sl]
+        hit |= diff <= self._neg_c_off[sl]
+        idx = np.flatnonzero(hit)
+        if len(idx) == 0 or np.min(dt) <= 0:
+            return empty_raw()
+        pix = idx + sl.start
+        if not np.isscalar(t0):  # per row: the times of each candidate pixel's row
+            row = idx // self.width
+            t0, dt = t0[row], dt[row]
+        # float32 while in fractions of the interval (<= max_render_interval_s); seconds in float64
+        d = diff[idx]
         on = d > 0
-        c = np.where(on, c_on[idx], c_off[idx]).astype(np.float64)
-        n = np.floor(np.abs(d) / c).astype(np.int64)
-        sign = np.where(on, 1.0, -1.0)
-        lp = prev[idx].astype(np.float64)
-        lc = cur[idx].astype(np.float64)
-        r0 = ref[idx].astype(np.float64)
-        slope = (lc - lp) / dt
-        slope = np.where(slope == 0.0, sign * 1e-12, slope)  # only from rounding; never in practice
-        # crossing k (1..n) happens at level r0 + sign*k*c: t_k = t_first + (k-1) * spacing
-        t_first = t0 + (r0 + sign * c - lp) / slope
-        spacing = c / np.abs(slope)
-        ref[idx] = r0 + sign * n * c  # a view into the float32 reference of all pixels
+        c = np.where(on, self.c_on[pix], self.c_off[pix])
+        n = (np.abs(d) / c).astype(np.int64)  # crossings (|d| >= c > 0: truncation is floor)
+        step = np.copysign(c, d)  # the reference moves by +-C per crossing
+        lp = self.prev[pix]
+        r0 = ref[idx]
+        change = cur[idx] - lp  # over the interval, linear in time
+        den = np.maximum(np.abs(change), np.float32(1e-12))  # 0 only from rounding
+        # crossing k (1..n) happens at level r0 + k*step: t_k = t_first + (k-1) * spacing
+        spacing = (c / den).astype(np.float64)
+        spacing *= dt
+        den = np.copysign(den, step)
+        t_first = ((r0 + step - lp) / den).astype(np.float64)
+        t_first *= dt
+        t_first += t0
+        ref[idx] = r0 + n * step  # a view into the float32 reference of all pixels
         # refractory period: first crossing allowed after the last event, then every m-th
         refr = self.params.refractory_s
-        last_event = self.last_event[sl]
-        wait = np.maximum(last_event[idx] + refr - t_first, 0.0)  # -inf: never fired
+        wait = np.maximum(self.last_event[pix] + refr - t_first, 0.0)  # -inf: never fired
         k0 = 1 + np.ceil(wait / spacing - 1e-9).astype(np.int64)
         m = np.maximum(1, np.ceil(refr / spacing - 1e-9)).astype(np.int64)
         count = np.where(k0 <= n, (n - k0) // m + 1, 0)
-        emitting = count > 0
-        k_last = k0 + (count - 1) * m
-        last_event[idx[emitting]] = (t_first + (k_last - 1) * spacing)[emitting]
-        total = int(count.sum())
-        owner = np.repeat(np.arange(len(idx)), count)
-        j = np.arange(total) - np.repeat(np.cumsum(count) - count, count)
-        k = k0[owner] + j * m[owner]
-        times = np.clip(t_first[owner] + (k - 1) * spacing[owner], t0, t0 + dt)
-        return _Pending(idx[owner].astype(np.int64) + sl.start, times, on[owner].astype(np.uint8))
+        fired = np.flatnonzero(count)
+        k_last = k0[fired] + (count[fired] - 1) * m[fired]
+        self.last_event[pix[fired]] = t_first[fired] + (k_last - 1) * spacing[fired]
+        if len(fired) == 0:
+            return empty_raw()
+        if count[fired].max() == 1:  # the usual case: one event per pixel
+            owner, k = fired, k0[fired]
+        else:
+            total = int(count.sum())
+            owner = np.repeat(np.arange(len(idx)), count)
+            j = np.arange(total) - np.repeat(np.cumsum(count) - count, count)
+            k = k0[owner] + j * m[owner]
+        times = t_first[owner] + (k - 1) * spacing[owner]
+        if np.isscalar(t0):
+            np.maximum(times, t0, out=times)
+            np.minimum(times, t0 + dt, out=times)
+        else:
+            np.maximum(times, t0[owner], out=times)
+            np.minimum(times, t0[owner] + dt[owner], out=times)
+        t_us = np.floor(times * 1e6).astype(np.int64)
+        return pix[owner], t_us, on[owner].astype(np.uint8)
 
     def _noise_events(self, t0: float, dt: float, n_pixels: int) -> _Pending:
         p = self.params

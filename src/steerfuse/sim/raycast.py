@@ -97,6 +97,58 @@ def column_candidates(
     return _expand(idx, lo[idx].astype(np.int64), hi[idx].astype(np.int64))
 
 
+def cast_columns(
+    origin: np.ndarray,
+    heading: float,
+    slopes: np.ndarray,
+    cx: float,
+    fx: float,
+    a: np.ndarray,
+    b: np.ndarray,
+    near: float = 1e-3,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`cast` for a pinhole camera's columns, rays `origin + t * (f + slopes[u] * left)`.
+
+    Each segment is tested only against the columns it spans (as `column_candidates`),
+    in the camera frame, where t is the forward depth. Returns t, segment and mu like `cast`.
+    """
+    width = len(slopes)
+    c, s = np.cos(heading), np.sin(heading)
+    ox, oy = float(origin[0]), float(origin[1])
+    ax, ay, bx, by = a[:, 0] - ox, a[:, 1] - oy, b[:, 0] - ox, b[:, 1] - oy
+    fa, fb = c * ax + s * ay, c * bx + s * by  # forward
+    la, lb = c * ay - s * ax, c * by - s * bx  # leftward
+    keep = np.flatnonzero((fa > near) | (fb > near))
+    fa, fb, la, lb = fa[keep], fb[keep], la[keep], lb[keep]
+    # the column span, the part behind the near plane clipped where the segment crosses it
+    df = fb - fa
+    frac = np.divide(near - fa, df, out=np.zeros_like(df), where=df != 0)
+    cross = la + np.minimum(np.maximum(frac, 0.0), 1.0) * (lb - la)
+    ua = cx - fx * np.where(fa > near, la, cross) / np.maximum(fa, near)
+    ub = cx - fx * np.where(fb > near, lb, cross) / np.maximum(fb, near)
+    lo = np.minimum(np.maximum(np.ceil(np.minimum(ua, ub)), 0), width).astype(np.int64)
+    hi = np.minimum(np.maximum(np.floor(np.maximum(ua, ub)), -1), width - 1).astype(np.int64)
+    cols, pick = _expand(np.arange(len(keep)), lo, hi)
+    t_out = np.full(width, np.inf)
+    seg_out = np.full(width, -1)
+    mu_out = np.zeros(width)
+    if len(cols) == 0:
+        return t_out, seg_out, mu_out
+    k = slopes[cols]
+    fa, la = fa[pick], la[pick]
+    df, dl = df[pick], lb[pick] - la
+    den = dl - k * df  # 0: the ray runs along the segment (no crossing)
+    mu = np.divide(k * fa - la, den, out=np.full_like(den, np.nan), where=den != 0)
+    t = fa + mu * df
+    hit = (t > 1e-9) & (mu >= -1e-9) & (mu <= 1.0 + 1e-9)
+    cols, pick, t, mu = cols[hit], keep[pick[hit]], t[hit], mu[hit]
+    np.minimum.at(t_out, cols, t)
+    best = t == t_out[cols]  # ties (a shared vertex) resolve to the later pair, deterministically
+    seg_out[cols[best]] = pick[best]
+    mu_out[cols[best]] = np.minimum(np.maximum(mu[best], 0.0), 1.0)
+    return t_out, seg_out, mu_out
+
+
 def beam_candidates(
     origin: np.ndarray,
     heading: float,

@@ -9,6 +9,7 @@ depend on the machine.
 
 from __future__ import annotations
 
+import bisect
 import contextlib
 import multiprocessing as mp
 from collections.abc import Sequence
@@ -17,9 +18,10 @@ import numpy as np
 
 from steerfuse.config.sim import RendererParams
 from steerfuse.sim.camera import Renderer
-from steerfuse.sim.events import EVENT_DTYPE, EventSensor
+from steerfuse.sim.events import EventSensor, RawEvents, concat_raw
 
 EARLY_FRACTION = 0.3  # a band due within this fraction of its interval renders with the others
+LATE = 1.0 - EARLY_FRACTION
 EPS = 1e-12
 
 
@@ -30,10 +32,11 @@ class Trajectory:
         self.keep_s = keep_s
         self.rows: list[tuple[float, ...]] = []
         self._arr: np.ndarray | None = None
+        self._t: list[float] | None = None
 
     def extend(self, rows: Sequence[tuple[float, ...]]) -> None:
         self.rows.extend(rows)
-        self._arr = None
+        self._arr = self._t = None
 
     def trim(self, now: float) -> None:
         cut = 0
@@ -41,7 +44,24 @@ class Trajectory:
             cut += 1
         if cut:
             del self.rows[:cut]
-            self._arr = None
+            self._arr = self._t = None
+
+    def state_at(self, t: float) -> tuple[float, float, float, float, float]:
+        """x, y, yaw, speed, yaw_rate at one time (as `at`, without arrays)."""
+        rows = self.rows
+        k = bisect.bisect_right(self._times(), t)
+        if k == 0:
+            return rows[0][1:]
+        if k == len(rows):
+            return rows[-1][1:]
+        a, b = rows[k - 1], rows[k]
+        w = (t - a[0]) / (b[0] - a[0])
+        return tuple(p + w * (q - p) for p, q in zip(a[1:], b[1:], strict=True))
+
+    def _times(self) -> list[float]:
+        if self._t is None:
+            self._t = [r[0] for r in self.rows]
+        return self._t
 
     def at(self, times: np.ndarray) -> np.ndarray:
         """(len(times), 5): x, y, yaw, speed, yaw_rate, linearly interpolated."""
@@ -61,64 +81,84 @@ class CameraRig:
         params: RendererParams,
     ) -> None:
         self.renderer, self.sensor, self.lut, self.params = renderer, sensor, lut, params
+        self.ids = list(band_ids)
+        self.pos = {i: k for k, i in enumerate(self.ids)}  # band index -> position here
         self.bands = [renderer.bands[k] for k in band_ids]
         self.traj = Trajectory()
 
-    def start(self, row: tuple[float, ...], logs: list[np.ndarray]) -> None:
-        """The car's state row (t, x, y, yaw, speed, yaw_rate) and band images at that time
-        (the sensor's references already set from them)."""
+    def start(self, row: tuple[float, ...]) -> None:
+        """The car's state row (t, x, y, yaw, speed, yaw_rate) when the sensor's references
+        were set from its image."""
         t, pose = row[0], tuple(row[1:4])
         self.traj.extend([row])
         n = len(self.bands)
-        self.logs = list(logs)
         self.poses = [pose] * n
         self.t = [t] * n
         self.dt = [self.params.max_render_interval_s] * n
 
-    def run(self, rows: Sequence[tuple[float, ...]], t_end: float) -> tuple[np.ndarray, int]:
+    def run(self, rows: Sequence[tuple[float, ...]], t_end: float) -> tuple[RawEvents, int]:
         """Scene events (unsorted) of this rig's bands up to t_end; `rows` extend the trajectory."""
         self.traj.extend(rows)
-        p, renderer, bands = self.params, self.renderer, self.bands
-        chunks, views = [np.empty(0, dtype=EVENT_DTYPE)], 0
+        p, renderer, bands, sensor = self.params, self.renderer, self.bands, self.sensor
+        chunks: list[RawEvents] = []
+        views = 0
         # bands that cannot see a wall during this step render only floor (no column casting)
         t0 = min(self.t)
-        x0, y0, yaw0, v0, _ = self.traj.at(np.array([t0]))[0]
+        x0, y0, yaw0, v0, _ = self.traj.state_at(t0)
         travel = max(abs(v0), max(abs(r[4]) for r in rows) if rows else 0.0) * (t_end - t0) + 0.02
         clearance = renderer.wall_distance(x0, y0, yaw0) - travel
         floor_only = [clearance >= renderer.floor_only_distance(b) for b in bands]
+        lo, hi = p.min_render_interval_s, p.max_render_interval_s
+        n = len(bands)
         while True:
-            pending = [k for k in range(len(bands)) if self.t[k] < t_end - EPS]
+            pending = [k for k in range(n) if self.t[k] < t_end - EPS]
             if not pending:
                 break
             t = min(min(self.t[k] + self.dt[k] for k in pending), t_end)
-            due = [
-                k
-                for k in pending
-                if t >= t_end - EPS or self.t[k] + (1.0 - EARLY_FRACTION) * self.dt[k] <= t + EPS
-            ]
-            x, y, yaw, speed, yaw_rate = self.traj.at(np.array([t]))[0]
+            last = t >= t_end - EPS
+            due = [k for k in pending if last or self.t[k] + LATE * self.dt[k] <= t + EPS]
+            x, y, yaw, speed, yaw_rate = self.traj.state_at(t)
             pose = (x, y, yaw)
             full = floor = None
+            render = []
             for k in due:
-                band = bands[k]
-                view = None
-                if pose != self.poses[k]:
-                    if floor_only[k]:
-                        view = floor = floor or renderer.floor_view(*pose)
-                    else:
-                        view = full = full or renderer.view(*pose)
-                    self.logs[k] = np.take(self.lut, renderer.render_band(view, band))
+                if pose == self.poses[k]:  # the car stands: same image, no events
+                    sensor.hold(t, bands[k].rows)
+                    self.dt[k] = hi
+                    self.t[k] = t
+                else:
+                    render.append(k)
+            # adjacent bands due together are rendered and sensed as one
+            for first, last in _runs([self.ids[k] for k in render]):
+                members = [self.pos[i] for i in range(first, last + 1)]
+                if all(floor_only[k] for k in members):
+                    view = floor = floor or renderer.floor_view(*pose)
+                else:
+                    view = full = full or renderer.view(*pose)
+                group = renderer.group(first, last)
+                log = np.take(self.lut, renderer.render_band(view, group))
+                chunks.append(sensor.scene_events(log, t, group.rows))
+                flows = renderer.band_flows(view, speed, yaw_rate)
+                for k in members:
+                    flow = flows[bands[k].index]
+                    interval = p.max_px_per_render / flow if flow > 0 else hi
+                    self.dt[k] = min(max(interval, lo), hi)
+                    self.t[k] = t
                     self.poses[k] = pose
-                chunks.append(self.sensor.step(self.logs[k], t, band.rows, noise=False, sort=False))
-                flow = renderer.band_flows(view, speed, yaw_rate)[band.index] if view else 0.0
-                interval = p.max_px_per_render / flow if flow > 0 else np.inf
-                self.dt[k] = float(
-                    np.clip(interval, p.min_render_interval_s, p.max_render_interval_s)
-                )
-                self.t[k] = t
             views += full is not None or floor is not None
         self.traj.trim(t_end)
-        return np.concatenate(chunks), views
+        return concat_raw(chunks), views
+
+
+def _runs(ks: list[int]) -> list[tuple[int, int]]:
+    """Sorted indices -> (first, last) of each run of consecutive ones."""
+    runs: list[tuple[int, int]] = []
+    for k in ks:
+        if runs and runs[-1][1] == k - 1:
+            runs[-1] = (runs[-1][0], k)
+        else:
+            runs.append((k, k))
+    return runs
 
 
 def _serve(conn, rig: CameraRig) -> None:
@@ -142,7 +182,7 @@ class RemoteRig:
     def submit(self, rows: Sequence[tuple[float, ...]], t_end: float) -> None:
         self._conn.send((list(rows), t_end))
 
-    def result(self) -> tuple[np.ndarray, int]:
+    def result(self) -> tuple[RawEvents, int]:
         return self._conn.recv()
 
     def close(self) -> None:

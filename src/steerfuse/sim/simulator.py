@@ -16,7 +16,7 @@ import numpy as np
 from steerfuse.config import Params
 from steerfuse.sim.camera import Renderer, make_lens
 from steerfuse.sim.controller import Route
-from steerfuse.sim.events import EventSensor, empty_events, log_lut
+from steerfuse.sim.events import EventSensor, concat_raw, empty_events, log_lut
 from steerfuse.sim.lidar import Lidar
 from steerfuse.sim.rig import CameraRig, RemoteRig, Trajectory
 from steerfuse.sim.track import Track, build_track
@@ -151,10 +151,10 @@ class Simulator:
         local_ids = [k for k in range(len(bands)) if k not in remote_ids]
         self._local = CameraRig(self.renderer, self.sensor, self._lut, local_ids, sim.renderer)
         first = (0.0, *self._state_row())
-        self._local.start(first, [logs[k] for k in local_ids])
+        self._local.start(first)
         if remote_ids:
             rig = CameraRig(self.renderer, self.sensor, self._lut, remote_ids, sim.renderer)
-            rig.start(first, [logs[k] for k in remote_ids])
+            rig.start(first)
             self._remote = RemoteRig(rig)
         self._t_camera = 0.0
         return self._observation([], empty_events(), 0)
@@ -201,7 +201,7 @@ class Simulator:
         """All events up to t_end: scene events of every band (here and in the worker) and noise."""
         if self._remote is not None:
             self._remote.submit(rows, t_end)
-        noise = self.sensor.noise(self._t_camera, t_end)
+        noise = self.sensor.noise_raw(self._t_camera, t_end)
         events, views = self._local.run(rows, t_end)
         parts = [noise, events]
         if self._remote is not None:
@@ -209,9 +209,7 @@ class Simulator:
             parts.append(remote)
             views = max(views, remote_views)
         self._t_camera = t_end
-        ev = np.concatenate(parts)
-        key = ev["t_us"] * self.sensor.n + ev["y"].astype(np.int64) * self.width + ev["x"]
-        return ev[np.argsort(key, kind="stable")], views
+        return self.sensor.pack(*concat_raw(parts)), views
 
     def _scans(self, t_end: float) -> list[Scan]:
         lidar, scans = self.lidar, []

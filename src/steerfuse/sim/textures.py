@@ -23,15 +23,17 @@ def pink_noise(
     rng: np.random.Generator, shape: tuple[int, int], min_period_px: float = 2.0
 ) -> np.ndarray:
     """Zero-mean, unit-std periodic noise with amplitude ~ 1/f above `min_period_px`."""
-    white = rng.standard_normal(shape)
+    # float32 throughout: the textures end as uint16, and a 2048^2 tile is built per recording
+    white = rng.standard_normal(shape, dtype=np.float32)
     spec = np.fft.rfft2(white)
-    fy = np.fft.fftfreq(shape[0])[:, None]
-    fx = np.fft.rfftfreq(shape[1])[None, :]
+    fy = np.fft.fftfreq(shape[0]).astype(np.float32)[:, None]
+    fx = np.fft.rfftfreq(shape[1]).astype(np.float32)[None, :]
     f = np.hypot(fx, fy)
-    with np.errstate(divide="ignore"):
-        gain = np.where(f > 0, 1.0 / f, 0.0)
-    gain *= np.exp(-((f * min_period_px) ** 2))
-    noise = np.fft.irfft2(spec * gain, s=shape)
+    f[0, 0] = 1.0  # the mean (removed below)
+    gain = np.exp(-((f * np.float32(min_period_px)) ** 2)) / f
+    gain[0, 0] = 0.0
+    spec *= gain
+    noise = np.fft.irfft2(spec, s=shape)
     noise -= noise.mean()
     return noise / (noise.std() + 1e-12)
 

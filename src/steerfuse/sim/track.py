@@ -1,8 +1,15 @@
 """Closed race tracks: a centreline, two walls at ±width/2 and the hall around them.
 
-Named layouts are built from straights and arcs like a real track plan (two straights
-are solved so that the loop closes); random layouts are star-shaped Fourier loops,
-redrawn until the curvature and the clearance between wall parts are physical.
+Tracks are built like a real track plan, from straights and circular corners (two
+straights are solved so that the loop closes). F1tenth tracks turn both ways and have
+corners from hairpins and tight 90° bends (centreline radius ~0.8–1.3 m) to sweepers;
+random layouts draw such a corner list, named layouts fix one.
+
+The walls bound the free space: every point within width/2 of the centreline. Where a
+corner is tighter than half the width, the inner offset curve folds over itself; cutting
+that fold leaves a sharp inner wall corner, as at a hallway corner. A layout is valid
+when the walls are that envelope and never come closer to each other than a barrier's
+thickness (`clearance_m`) where they belong to different stretches of the track.
 """
 
 from __future__ import annotations
@@ -19,44 +26,55 @@ from steerfuse.errors import SteerfuseError
 Piece = tuple
 
 LAYOUTS: dict[str, list[Piece]] = {
-    "oval": [("S", 10.0), ("A", 2.6, 180.0), ("S", 10.0), ("A", 2.6, 180.0)],
+    # a loop round a central barrier, two hairpins (one turning direction)
+    "oval": [("S", 8.0), ("A", 1.3, 180.0), ("S", 8.0), ("A", 1.3, 180.0)],
+    # a hallway loop: 90° building corners (sharp inner corners) and a tight-then-open pair
     "hall": [
-        ("S", 12.0),
-        ("A", 2.0, 90.0),
-        ("S", 6.0),
-        ("A", 2.0, 90.0),
-        ("S", 12.0),
-        ("A", 2.0, 90.0),
-        ("S", 6.0),
-        ("A", 2.0, 90.0),
+        ("S", 11.0),
+        ("A", 0.9, 90.0),
+        ("S", 5.0),
+        ("A", 1.6, 90.0),
+        ("S", None),
+        ("A", 0.9, 90.0),
+        ("S", None),
+        ("A", 2.4, 90.0),
     ],
+    # an L-shaped hall: the inside of the L is a corner the other way
     "lshape": [
         ("S", None),
-        ("A", 2.0, 90.0),
-        ("S", 9.0),
-        ("A", 2.0, 90.0),
-        ("S", 4.0),
-        ("A", 1.8, 90.0),
+        ("A", 1.0, 90.0),
+        ("S", 8.0),
+        ("A", 1.5, 90.0),
+        ("S", 3.5),
+        ("A", 0.9, 90.0),
+        ("S", 2.5),
+        ("A", 1.0, -90.0),
         ("S", 3.0),
-        ("A", 1.8, -90.0),
-        ("S", 3.0),
-        ("A", 2.0, 90.0),
+        ("A", 1.2, 90.0),
         ("S", None),
         ("A", 2.0, 90.0),
     ],
+    # a tight chicane, a fast esse, 90° corners and a sweeper
     "chicane": [
         ("S", 3.0),
-        ("A", 2.5, 30.0),
-        ("A", 2.5, -60.0),
-        ("A", 2.5, 30.0),
+        ("A", 1.0, -45.0),
+        ("S", 0.5),
+        ("A", 1.0, 90.0),
+        ("S", 0.5),
+        ("A", 1.0, -45.0),
         ("S", None),
-        ("A", 2.2, 90.0),
+        ("A", 1.2, 90.0),
+        ("S", 3.0),
+        ("A", 2.5, 30.0),
+        ("A", 2.5, -30.0),
         ("S", None),
-        ("A", 2.2, 90.0),
-        ("S", 13.0),
-        ("A", 2.2, 90.0),
-        ("S", 5.0),
-        ("A", 2.2, 90.0),
+        ("A", 0.9, 90.0),
+        ("S", 7.0),
+        ("A", 3.0, 60.0),
+        ("S", 2.0),
+        ("A", 1.0, 30.0),
+        ("S", 4.0),
+        ("A", 1.0, 90.0),
     ],
 }
 RANDOM = "random"
@@ -95,28 +113,35 @@ class Track:
         return float(np.sum(np.hypot(*np.diff(self.points, axis=0, append=self.points[:1]).T)))
 
 
-def _sample_pieces(pieces: list[Piece], ds: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Points, headings and curvatures along the pieces from (0, 0) heading +x."""
-    pts, curv = [np.zeros(2)], []
-    heading = 0.0
-    for piece in pieces:
+# --- centreline from pieces ---------------------------------------------------------
+def _sample_pieces(pieces: list[Piece], ds: float) -> tuple[np.ndarray, np.ndarray]:
+    """Points evenly spaced by arc length (about ds) along the pieces from (0, 0) heading +x,
+    and the curvature at each; for a closed loop the last point is the last before the start."""
+    lengths = np.array([p[1] if p[0] == "S" else p[1] * np.deg2rad(abs(p[2])) for p in pieces])
+    total = float(lengths.sum())
+    n = max(8, round(total / ds))
+    s = np.arange(n) * (total / n)
+    starts = np.concatenate([[0.0], np.cumsum(lengths)[:-1]])
+    which = np.clip(np.searchsorted(starts, s, side="right") - 1, 0, len(pieces) - 1)
+    pts, curv = np.empty((n, 2)), np.zeros(n)
+    pos, heading = np.zeros(2), 0.0
+    for k, piece in enumerate(pieces):
+        sel = which == k
+        u = s[sel] - starts[k]
         if piece[0] == "S":
-            n = max(1, round(piece[1] / ds))
-            step = piece[1] / n
-            for _ in range(n):
-                pts.append(pts[-1] + step * np.array([np.cos(heading), np.sin(heading)]))
-                curv.append(0.0)
-        else:
-            radius, angle = piece[1], np.deg2rad(piece[2])
-            n = max(1, round(radius * abs(angle) / ds))
-            dth = angle / n
-            chord = 2 * radius * np.sin(abs(dth) / 2)
-            for _ in range(n):
-                mid = heading + dth / 2
-                pts.append(pts[-1] + chord * np.array([np.cos(mid), np.sin(mid)]))
-                heading += dth
-                curv.append(np.sign(angle) / radius)
-    return np.array(pts), np.array(curv), np.array([heading])
+            direction = np.array([np.cos(heading), np.sin(heading)])
+            pts[sel] = pos + u[:, None] * direction
+            pos = pos + piece[1] * direction
+            continue
+        radius, angle = piece[1], np.deg2rad(piece[2])
+        left = np.sign(angle)
+        centre = pos + left * radius * np.array([-np.sin(heading), np.cos(heading)])
+        th = heading + left * u / radius
+        pts[sel] = centre - left * radius * np.stack([-np.sin(th), np.cos(th)], axis=1)
+        curv[sel] = left / radius
+        heading += angle
+        pos = centre - left * radius * np.array([-np.sin(heading), np.cos(heading)])
+    return pts, curv
 
 
 def _end_point(pieces: list[Piece]) -> tuple[np.ndarray, float]:
@@ -155,28 +180,126 @@ def _solve_layout(pieces: list[Piece]) -> list[Piece]:
     return solved
 
 
-def _resample_closed(points: np.ndarray, ds: float) -> np.ndarray:
-    closed = np.vstack([points, points[:1]])
-    seg = np.hypot(*np.diff(closed, axis=0).T)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
-    n = max(8, round(s[-1] / ds))
-    t = np.linspace(0.0, s[-1], n, endpoint=False)
-    return np.stack([np.interp(t, s, closed[:, 0]), np.interp(t, s, closed[:, 1])], axis=1)
-
-
-def _curvature(points: np.ndarray) -> np.ndarray:
-    """Signed curvature of a closed polyline (heading change over arc length, central)."""
-    d = np.diff(points, axis=0, append=points[:1])
-    heading = np.arctan2(d[:, 1], d[:, 0])
-    dh = np.angle(np.exp(1j * (heading - np.roll(heading, 1))))
-    ds = 0.5 * (np.hypot(*d.T) + np.roll(np.hypot(*d.T), 1))
-    return dh / ds
-
-
 def _normals(points: np.ndarray) -> np.ndarray:
     tangent = np.roll(points, -1, axis=0) - np.roll(points, 1, axis=0)
     tangent /= np.hypot(*tangent.T)[:, None]
     return np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
+
+
+# --- walls ----------------------------------------------------------------------------
+def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
+
+
+def _cut_folds(poly: np.ndarray, window: int) -> np.ndarray:
+    """Cut the local self-crossings of a closed offset curve (its folds at tight corners).
+
+    For a crossing of segments i and j (j up to `window` vertices later) the vertices
+    i+1..j are replaced by the crossing point; the outermost crossing of each fold wins.
+    """
+    n = len(poly)
+    window = min(window, n - 2)
+    if window < 2:
+        return poly
+    nxt = np.roll(poly, -1, axis=0)
+    i = np.repeat(np.arange(n), window - 1)
+    j = (i + np.tile(np.arange(2, window + 1), n)) % n
+    r, s = nxt[i] - poly[i], nxt[j] - poly[j]
+    qp = poly[j] - poly[i]
+    denom = _cross(r, s)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = _cross(qp, s) / denom
+        u = _cross(qp, r) / denom
+    hit = (denom != 0) & (t >= 0) & (t < 1) & (u >= 0) & (u < 1)
+    if not np.any(hit):
+        return poly
+    i, j, t, r = i[hit], j[hit], t[hit], r[hit]
+    span = (j - i) % n
+    covered = np.zeros(n, dtype=bool)
+    for a, m in zip(i, span, strict=True):
+        covered[(a + 1 + np.arange(m)) % n] = True
+    if covered.all():
+        return poly
+    start = int(np.flatnonzero(~covered)[0])
+    i0 = (i - start) % n
+    j0 = i0 + span
+    order = np.lexsort((-j0, i0))
+    keep, points, cursor = [], [], 0
+    for k in order:
+        if i0[k] < cursor or j0[k] >= n:
+            continue  # inside a fold already cut
+        keep.append((int(i0[k]), int(j0[k]), poly[i[k]] + t[k] * r[k]))
+        cursor = int(j0[k]) + 1
+    rolled = np.roll(poly, -start, axis=0)
+    cursor = 0
+    for a, b, x in keep:
+        points.append(rolled[cursor : a + 1])
+        points.append(x[None, :])
+        cursor = b + 1
+    points.append(rolled[cursor:])
+    return np.vstack(points)
+
+
+def _nearest(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Distance from each point p (P, 2) to the nearest of the points q (Q, 2).
+
+    For points ~ds apart along a curve this is the distance to the curve within
+    (ds/2)^2 / (2 * distance): well under a millimetre here.
+    """
+    qq = np.sum(q * q, axis=1)
+    out = np.empty(len(p))
+    for k in range(0, len(p), 512):
+        part = p[k : k + 512]
+        d2 = np.sum(part * part, axis=1)[:, None] + qq[None, :] - 2.0 * part @ q.T
+        out[k : k + 512] = np.sqrt(np.maximum(d2.min(axis=1), 0.0))
+    return out
+
+
+def _self_clearance(poly: np.ndarray, gap: float) -> float:
+    """Smallest distance between two parts of a closed wall more than a barrier's turn apart."""
+    seg = np.hypot(*(np.roll(poly, -1, axis=0) - poly).T)
+    s = np.concatenate([[0.0], np.cumsum(seg)[:-1]])
+    perim = seg.sum()
+    along = np.abs(s[:, None] - s[None, :])
+    along = np.minimum(along, perim - along)
+    sq = np.sum(poly * poly, axis=1)
+    d2 = sq[:, None] + sq[None, :] - 2.0 * poly @ poly.T
+    far = along > np.pi * gap / 2 + 2 * seg.max()
+    return float(np.sqrt(max(d2[far].min(), 0.0))) if np.any(far) else np.inf
+
+
+def wall_problem(
+    points: np.ndarray, walls: tuple[np.ndarray, np.ndarray], half: float, gap: float, tol: float
+) -> str | None:
+    """Why walls around the centreline are not a valid track (None if they are)."""
+    for poly, side in zip(walls, ("left", "right"), strict=True):
+        near = _nearest(poly, points).min()
+        if near < half - tol:
+            return f"{side} wall comes {near:.3f} m from the centreline (half width {half} m)"
+        clearance = _self_clearance(poly, gap)
+        if clearance < gap:
+            return f"{side} wall: two stretches {clearance:.3f} m apart (< {gap} m)"
+    left, right = walls
+    apart = _nearest(left, right).min()
+    if apart < 2 * half - 2 * tol:
+        return f"the walls come {apart:.3f} m close (track width {2 * half} m)"
+    return None
+
+
+def _walls(points: np.ndarray, world: WorldParams) -> tuple[np.ndarray, np.ndarray]:
+    """Left and right boundaries of the free space (folds at tight corners cut)."""
+    half = world.track_width_m / 2
+    normals = _normals(points)
+    window = int(np.ceil(2 * np.pi * half / world.centerline_spacing_m)) + 2
+    return (
+        _cut_folds(points + half * normals, window),
+        _cut_folds(points - half * normals, window),
+    )
+
+
+def _simplify(poly: np.ndarray, tolerance: float) -> np.ndarray:
+    approx = cv2.approxPolyDP(poly.astype(np.float32).reshape(-1, 1, 2), tolerance, closed=True)
+    return approx.reshape(-1, 2).astype(np.float64)
 
 
 def _segments(polygons: list[np.ndarray]) -> Segments:
@@ -194,63 +317,102 @@ def _segments(polygons: list[np.ndarray]) -> Segments:
     )
 
 
-def _simplify(poly: np.ndarray, tolerance: float) -> np.ndarray:
-    approx = cv2.approxPolyDP(poly.astype(np.float32).reshape(-1, 1, 2), tolerance, closed=True)
-    return approx.reshape(-1, 2).astype(np.float64)
+# --- random layouts ---------------------------------------------------------------------
+def _random_pieces(rng: np.random.Generator, world: WorldParams) -> list[Piece] | None:
+    """A random track plan: a star-shaped polygon with every corner filleted (or None).
+
+    The polygon's vertices sit at random radii around the centre, so some are reflex
+    (corners against the loop's turn: esses, chicanes) and some are spikes (hairpins).
+    Each corner gets a log-uniform radius; the straights are what the fillets leave of
+    the polygon's edges.
+    """
+    half = world.track_width_m / 2
+    n = int(rng.integers(world.random_corners[0], world.random_corners[1] + 1))
+    phi = 2 * np.pi * (np.arange(n) + rng.uniform(-0.35, 0.35, n)) / n
+    size = rng.uniform(*world.random_radius_m)
+    rho = size * rng.uniform(world.random_inner_fraction, 1.0, n)
+    vertex = np.stack([rho * np.cos(phi), rho * np.sin(phi)], axis=1)
+    edge = np.roll(vertex, -1, axis=0) - vertex  # edge k: vertex k -> k+1
+    length = np.hypot(*edge.T)
+    heading = np.arctan2(edge[:, 1], edge[:, 0])
+    turn = np.angle(np.exp(1j * (heading - np.roll(heading, 1))))  # at vertex k, signed
+    r_lo, r_hi = world.random_corner_radius_m
+    # a corner tighter than half the width leaves a sharp inner wall corner of 180° - turn;
+    # beyond `sharp_corner_max_turn_deg` the barrier end must be rounded (hairpin)
+    lo = np.where(
+        np.abs(turn) > np.deg2rad(world.sharp_corner_max_turn_deg),
+        max(r_lo, half + world.random_clearance_m / 2),
+        r_lo,
+    )
+    radius = np.exp(rng.uniform(np.log(lo), np.log(np.maximum(r_hi, lo))))
+    # each fillet takes radius * tan(turn / 2) of both adjacent edges; where two fillets do
+    # not fit on their edge both shrink (a tight spot forces tight corners)
+    slope = np.tan(np.abs(turn) / 2)
+    tangent = radius * slope
+    room = length - world.random_min_straight_m
+    fit = np.minimum(1.0, room / np.maximum(tangent + np.roll(tangent, -1), 1e-12))
+    tangent *= np.minimum(fit, np.roll(fit, 1))  # corner k sits on edges k-1 and k
+    radius = tangent / np.maximum(slope, 1e-12)
+    if np.any(radius < lo - 1e-9):
+        return None
+    straight = np.maximum(length - tangent - np.roll(tangent, -1), 0.0)
+    # start halfway along edge 0, then corner 1, edge 1, ..., corner 0, rest of edge 0
+    pieces: list[Piece] = [("S", float(straight[0] / 2))]
+    for k in [*range(1, n), 0]:
+        pieces.append(("A", float(radius[k]), float(np.rad2deg(turn[k]))))
+        pieces.append(("S", float(straight[k] if k else straight[0] / 2)))
+    return pieces
 
 
-def _clearance_ok(points: np.ndarray, width: float, clearance: float) -> bool:
-    """Wall parts that are far apart along the track must stay `width + clearance` apart."""
-    sub = points[::4]
-    s = np.arange(len(sub)) * (np.hypot(*np.diff(points, axis=0).T).mean() * 4)
-    perim = s[-1] + (s[1] - s[0])
-    gap = width + clearance
-    dist = np.hypot(*(sub[:, None, :] - sub[None, :, :]).transpose(2, 0, 1))
-    along = np.abs(s[:, None] - s[None, :])
-    along = np.minimum(along, perim - along)
-    return not np.any((dist < gap) & (along > np.pi * gap / 2))
+def _plan(pieces: list[Piece], world: WorldParams):
+    """Centreline, curvature, walls of a closed piece list, and what is wrong with them (or None)."""
+    points, curvature = _sample_pieces(pieces, world.centerline_spacing_m)
+    walls = _walls(points, world)
+    problem = wall_problem(
+        points,
+        walls,
+        world.track_width_m / 2,
+        world.random_clearance_m,
+        world.wall_tolerance_m,
+    )
+    return points, curvature, walls, problem
 
 
-def _random_loop(rng: np.random.Generator, world: WorldParams, ds: float) -> np.ndarray:
-    lo, hi = world.random_radius_m
-    radius = rng.uniform(lo, hi)
-    theta = np.linspace(0.0, 2 * np.pi, 4096, endpoint=False)
-    r = np.ones_like(theta)
-    for k in range(2, 6):
-        r += rng.uniform(0.0, 0.5 / k) * np.cos(k * theta + rng.uniform(0, 2 * np.pi))
-    aspect = rng.uniform(1.0, 1.6)
-    pts = np.stack([radius * aspect * r * np.cos(theta), radius * r * np.sin(theta)], axis=1)
-    return _resample_closed(pts, ds)
+def track_from_pieces(name: str, pieces: list[Piece], world: WorldParams) -> Track:
+    """A track from a plan of straights and corners (straights of length None are solved)."""
+    points, curvature, walls, problem = _plan(_solve_layout(pieces), world)
+    if problem is not None:
+        raise ValueError(f"layout {name!r} is not a valid track: {problem}")
+    return _track(name, points, curvature, walls, world)
 
 
 def build_track(name: str, world: WorldParams, rng: np.random.Generator) -> Track:
     """The named layout, or a seeded random one for `name == "random"`."""
-    ds = world.centerline_spacing_m
-    if name == RANDOM:
-        for _ in range(500):
-            points = _random_loop(rng, world, ds)
-            curvature = _curvature(points)
-            if np.max(np.abs(curvature)) * world.random_min_curve_radius_m <= 1.0 and _clearance_ok(
-                points, world.track_width_m, world.random_clearance_m
-            ):
-                break
-        else:  # pragma: no cover - the draw above succeeds within a few tries
-            raise RuntimeError("could not draw a valid random track")
-    elif name in LAYOUTS:
-        pieces = _solve_layout(LAYOUTS[name])
-        points, curvature, _ = _sample_pieces(pieces, ds)
-        points = points[:-1]  # the last point repeats the start
-    else:
+    if name in LAYOUTS:
+        return track_from_pieces(name, LAYOUTS[name], world)
+    if name != RANDOM:
         raise SteerfuseError(f"unknown track {name!r} (known: {', '.join(track_names())})")
+    for _ in range(2000):
+        pieces = _random_pieces(rng, world)
+        if pieces is None:
+            continue
+        points, curvature, walls, problem = _plan(pieces, world)
+        if problem is None:
+            return _track(name, points, curvature, walls, world)
+    raise SteerfuseError(
+        "could not draw a valid random track in 2000 tries: check sim.world's random_* settings"
+    )
+
+
+def _track(name, points, curvature, walls, world: WorldParams) -> Track:
+    """Centred on the origin, walls simplified, the hall around them."""
     lo, hi = points.min(axis=0), points.max(axis=0)
-    points = points - (lo + hi) / 2
-    half = world.track_width_m / 2
-    normals = _normals(points)
-    left = _simplify(points + half * normals, world.wall_tolerance_m)
-    right = _simplify(points - half * normals, world.wall_tolerance_m)
-    walls = _segments([left, right])
+    shift = (lo + hi) / 2
+    points = points - shift
+    left, right = (_simplify(w - shift, world.wall_tolerance_m) for w in walls)
     both = np.vstack([left, right])
     lo = both.min(axis=0) - world.room_margin_m
     hi = both.max(axis=0) + world.room_margin_m
     room = np.array([[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]]])
+    walls = _segments([left, right])
     return Track(name, points, curvature, walls, _segments([room]), world.track_width_m)

@@ -7,6 +7,7 @@ exactly along the arc, so constant steering traces a circle of radius L / tan(de
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,11 +33,11 @@ def arc_step(x: float, y: float, yaw: float, speed: float, curvature: float, dt:
     dyaw = dist * curvature
     if abs(dyaw) < 1e-9:
         mid = yaw + 0.5 * dyaw
-        return x + dist * np.cos(mid), y + dist * np.sin(mid), yaw + dyaw
+        return x + dist * math.cos(mid), y + dist * math.sin(mid), yaw + dyaw
     new_yaw = yaw + dyaw
     return (
-        x + (np.sin(new_yaw) - np.sin(yaw)) / curvature,
-        y - (np.cos(new_yaw) - np.cos(yaw)) / curvature,
+        x + (math.sin(new_yaw) - math.sin(yaw)) / curvature,
+        y - (math.cos(new_yaw) - math.cos(yaw)) / curvature,
         new_yaw,
     )
 
@@ -49,14 +50,14 @@ class Vehicle:
     def advance(self, steering_cmd: float, speed_cmd: float, dt: float) -> None:
         """One physics step of length dt toward the command."""
         p, s = self.params, self.state
-        target = float(np.clip(steering_cmd, -p.max_steering_rad, p.max_steering_rad))
+        target = min(max(steering_cmd, -p.max_steering_rad), p.max_steering_rad)
         max_dd = p.max_steering_rate_rad_s * dt
-        steering = s.steering + float(np.clip(target - s.steering, -max_dd, max_dd))
-        dv = float(np.clip(speed_cmd - s.speed, -p.max_decel_m_s2 * dt, p.max_accel_m_s2 * dt))
+        steering = s.steering + min(max(target - s.steering, -max_dd), max_dd)
+        dv = min(max(speed_cmd - s.speed, -p.max_decel_m_s2 * dt), p.max_accel_m_s2 * dt)
         # hold the mean of old and new values over the step (second order in dt)
         speed_mid = s.speed + 0.5 * dv
         steer_mid = 0.5 * (s.steering + steering)
-        curvature = np.tan(steer_mid) / p.wheelbase_m
+        curvature = math.tan(steer_mid) / p.wheelbase_m
         s.x, s.y, s.yaw = arc_step(s.x, s.y, s.yaw, speed_mid, curvature, dt)
         s.speed += dv
         s.steering = steering
@@ -64,4 +65,4 @@ class Vehicle:
     @property
     def yaw_rate(self) -> float:
         s = self.state
-        return s.speed * np.tan(s.steering) / self.params.wheelbase_m
+        return s.speed * math.tan(s.steering) / self.params.wheelbase_m

@@ -1,0 +1,189 @@
+"""`steerfuse bench runtime --model FILE`: batch-1 speed on this CPU against the FPS target.
+
+Runs on the car's base install; the PyTorch eager comparison is added when torch is there.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--model", required=True, metavar="FILE", help="an exported .onnx model")
+    parser.add_argument(
+        "--threads",
+        type=int,
+        metavar="N",
+        help="onnxruntime (and torch) threads; 0 = all cores (default: runtime.threads)",
+    )
+    parser.add_argument("--json", action="store_true", help="print the figures as one JSON object")
+    parser.add_argument(
+        "--out", metavar="FILE", help="also write the JSON here, e.g. metrics/bench/NAME.json"
+    )
+    parser.add_argument("--warmup", type=int, metavar="N", help="default: runtime.warmup")
+    parser.add_argument("--repetitions", type=int, metavar="N", help="default: runtime.repetitions")
+    parser.add_argument(
+        "--events",
+        type=int,
+        metavar="N",
+        help="events per window (default: runtime.bench_events_per_window)",
+    )
+    parser.add_argument("--no-torch", action="store_true", help="skip the PyTorch eager comparison")
+    parser.add_argument(
+        "--no-mlflow", action="store_true", help="do not log the figures to the row's MLflow run"
+    )
+    parser.add_argument(
+        "--params",
+        default="params.yaml",
+        metavar="FILE",
+        help="parameter file (default: params.yaml, if present)",
+    )
+    parser.add_argument(
+        "--root", default=".", metavar="DIR", help="repository root (checkpoint, MLflow store)"
+    )
+
+
+def _torch_eager(runner, res: dict, args, params, warmup: int, reps: int) -> None:
+    try:
+        import torch  # noqa: F401
+
+        from steerfuse.export.torch_bench import torch_eager_benchmark
+    except ImportError:
+        res["torch_eager_note"] = "torch is not installed: no PyTorch comparison"
+        return
+    from steerfuse.runtime.bench import corridor_scan, synthetic_events
+
+    x, y, p, t = synthetic_events(runner, res["events_per_window"])
+    frame = runner.event_frame(x, y, p, t, 0, 25_000_000)
+    depth, events = runner.model_inputs(
+        runner.depth_map(corridor_scan(runner, 0.0, 1)),
+        runner.depth_map(corridor_scan(runner, 0.05, 2)),
+        frame,
+    )
+    res.update(
+        torch_eager_benchmark(
+            runner.metadata,
+            depth,
+            events,
+            threads=res["threads"],
+            warmup=warmup,
+            repetitions=reps,
+            root=args.root,
+        )
+    )
+    res["ort_vs_torch_eager"] = res["fps"] / res["torch_eager_fps"]
+
+
+def _mlflow(params, runner, res: dict, out, root: str) -> None:
+    from steerfuse.runtime.metadata import KEY_MLFLOW_RUN
+
+    try:
+        import mlflow  # noqa: F401
+    except ImportError:
+        res["mlflow_note"] = "mlflow is not installed: figures not logged"
+        return
+    from steerfuse import tracking
+
+    metrics = {
+        f"bench.{k}": float(res[k])
+        for k in (
+            "fps",
+            "latency_ms_p50",
+            "latency_ms_p99",
+            "end_to_end_fps",
+            "runner_overhead_ratio",
+            "torch_eager_fps",
+            "ort_vs_torch_eager",
+        )
+        if res.get(k) is not None
+    }
+    metrics["bench.pass"] = float(res["pass"])
+    run_id = runner.metadata.get(KEY_MLFLOW_RUN)
+    with tracking.open_run(
+        params, runner.variant, stage="benchmark", run_id=run_id, root=root
+    ) as run:
+        if run is not None:
+            run.log_metrics(metrics)
+            if out is not None:
+                run.log_artifact(out, "bench")
+            res["mlflow_run_id"] = run.run_id
+
+
+def run(args: argparse.Namespace) -> int:
+    import json
+    from pathlib import Path
+
+    from steerfuse.atomic import write_text_atomic
+    from steerfuse.config import DEFAULT_PARAMS, load_params
+    from steerfuse.errors import SteerfuseError
+    from steerfuse.runtime.bench import benchmark
+    from steerfuse.runtime.runner import SteeringRunner
+
+    params = load_params(args.params, missing_ok=args.params == str(DEFAULT_PARAMS))
+    rt = params.runtime
+    threads = rt.threads if args.threads is None else args.threads
+    warmup = rt.warmup if args.warmup is None else args.warmup
+    reps = rt.repetitions if args.repetitions is None else args.repetitions
+    events = rt.bench_events_per_window if args.events is None else args.events
+    if threads < 0 or warmup < 0 or reps < 1 or events < 0:
+        raise SteerfuseError("--threads, --warmup, --events must be >= 0 and --repetitions >= 1")
+    if args.out and Path(args.out).is_dir():
+        raise SteerfuseError("is a folder, not a file", file=args.out)
+    runner = SteeringRunner(args.model, threads=threads)
+    res = benchmark(
+        runner,
+        warmup=warmup,
+        repetitions=reps,
+        events_per_window=events,
+        target_fps=rt.target_fps,
+        threads=threads,
+    )
+    if rt.torch_eager and not args.no_torch:
+        _torch_eager(runner, res, args, params, warmup, reps)
+    else:
+        res["torch_eager_note"] = "skipped (--no-torch or runtime.torch_eager: false)"
+    out = None
+    if args.out:
+        out = Path(args.out)
+        try:
+            write_text_atomic(out, json.dumps(res, indent=2) + "\n")
+        except OSError as exc:
+            raise SteerfuseError(f"cannot write ({exc.strerror})", file=str(out)) from None
+    if not args.no_mlflow and params.tracking.enabled:
+        _mlflow(params, runner, res, out, args.root)
+        if out is not None:
+            write_text_atomic(out, json.dumps(res, indent=2) + "\n")
+    if args.json:
+        print(json.dumps(res, indent=2))
+        return 0
+    pre = res["preprocess_ms_p50"]
+    lines = [
+        f"model        {res['model']} ({res['variant']}), input depth {res['input']['depth']}, "
+        f"events {res['input']['events']}",
+        f"onnxruntime  {res['fps']:.1f} FPS, latency p50 {res['latency_ms_p50']:.2f} ms, p99 "
+        f"{res['latency_ms_p99']:.2f} ms (threads {res['onnxruntime_threads']}, {warmup} warm-up, {reps} runs)",
+        f"runner       overhead {res['runner_overhead_ms'] * 1e3:.1f} us = "
+        f"{100 * res['runner_overhead_ratio']:.2f}% of the model's time (p50); preprocessing "
+        f"{100 * res['preprocess_overhead_ratio']:+.1f}%",
+        f"end to end   {res['end_to_end_fps']:.1f} FPS (depth map {pre['depth_map']:.2f} ms, event frame "
+        f"{pre['event_frame']:.2f} ms, normalise {pre['normalise']:.2f} ms; {events} events/window)",
+    ]
+    if res.get("torch_eager_fps"):
+        lines.append(
+            f"pytorch      eager {res['torch_eager_fps']:.1f} FPS -> onnxruntime {res['ort_vs_torch_eager']:.2f}x"
+        )
+    else:
+        lines.append(f"pytorch      {res.get('torch_eager_note', 'skipped')}")
+    verdict = "PASS" if res["pass"] else "FAIL"
+    lines.append(
+        f"target       {res['target_fps']:g} FPS end to end: {verdict} "
+        f"({res['end_to_end_fps']:.1f}; model alone {res['fps']:.1f})"
+    )
+    m = res["machine"]
+    lines.append(
+        f"machine      {m['cpu']}, {m['cpus']} cpus, load average {m['load_average_1min']:.2f}"
+    )
+    if out is not None:
+        lines.append(f"figures   -> {out}")
+    print("\n".join(lines))
+    return 0

@@ -1,0 +1,57 @@
+"""`steerfuse export --variant NAME`: a trained row -> the car's ONNX file (argparse only here)."""
+
+from __future__ import annotations
+
+import argparse
+
+from steerfuse.commands._common import add_params_argument, add_root_argument
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--variant", required=True, metavar="NAME", help="row to export, e.g. ours")
+    add_params_argument(parser)
+    add_root_argument(parser)
+    parser.add_argument(
+        "--int8",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="also write NAME.int8.onnx (default: export.quantization.enabled)",
+    )
+    parser.add_argument("--force", action="store_true", help="replace existing exports")
+
+
+def run(args: argparse.Namespace) -> int:
+    from steerfuse.config import load_params
+    from steerfuse.export.variant import export_variant
+
+    params = load_params(args.params)
+    report = export_variant(
+        params, args.variant, root=args.root, force=args.force, quantize=args.int8
+    )
+    par = report["parity"]
+    print(
+        f"[{args.variant}] {report['onnx']}: {report['size_bytes'] / 1e6:.1f} MB, opset "
+        f"{report['opset']}, checker passed; parity max |ORT - PyTorch| "
+        f"{par['max_abs_diff_deg']:.2e} deg at batch 1 and {par['pairs']} "
+        f"(tolerance {par['tolerance_deg']:g})",
+        flush=True,
+    )
+    q = report.get("int8")
+    if q:
+        change = q.get("change") or {}
+        rmse = change.get("rmse")
+        print(
+            f"[{args.variant}] {q['onnx']}: test RMSE {q['fp32']['rmse']:.3f} -> "
+            f"{q['int8']['rmse']:.3f} deg ({rmse:+.3f}) over {q['test_pairs']} pairs"
+            if rmse is not None
+            else f"[{args.variant}] {q['onnx']}: {q.get('note', 'accuracy change not measured')}",
+            flush=True,
+        )
+    ml = report.get("mlflow")
+    if ml and ml.get("registered_model"):
+        print(
+            f"[{args.variant}] MLflow: {ml['registered_model']} v{ml['version']} "
+            f"@{ml['alias']} (run {ml['run_id']})",
+            flush=True,
+        )
+    return 0

@@ -1,0 +1,49 @@
+"""`steerfuse params`: the parameters a command would use, with a profile applied, as YAML."""
+
+from __future__ import annotations
+
+import argparse
+
+from steerfuse.commands._common import add_params_argument
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_params_argument(parser)
+    parser.add_argument(
+        "--out",
+        default=None,
+        metavar="FILE",
+        help="write there (e.g. params.yaml, to run a profile through `dvc repro`) "
+        "instead of printing",
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    import yaml
+
+    from steerfuse.atomic import write_text_atomic
+    from steerfuse.config import load_params
+    from steerfuse.errors import SteerfuseError
+
+    params = load_params(args.params)
+
+    def plain(value):
+        if isinstance(value, dict):
+            return {k: plain(v) for k, v in value.items()}
+        if isinstance(value, list | tuple):
+            return [plain(v) for v in value]
+        return value
+
+    text = f"# resolved from {args.params} by `steerfuse params`\n" + yaml.safe_dump(
+        plain(dataclasses.asdict(params)), sort_keys=False
+    )
+    if args.out is None:
+        print(text, end="")
+        return 0
+    try:
+        write_text_atomic(args.out, text)
+    except OSError as exc:
+        raise SteerfuseError(f"cannot write ({exc.strerror})", file=args.out) from None
+    return 0

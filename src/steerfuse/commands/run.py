@@ -1,0 +1,95 @@
+"""`steerfuse run --model FILE --bag BAG`: replay a recording through the car's runner.
+
+Runs on the car's base install (numpy, onnxruntime, rosbags, OpenCV): nothing heavy here.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--model", required=True, metavar="FILE", help="an exported .onnx model")
+    parser.add_argument(
+        "--bag", required=True, metavar="BAG", help="a ROS1 .bag or ROS2 bag folder"
+    )
+    parser.add_argument(
+        "--params",
+        metavar="FILE",
+        help="topics, pairing and cleansing (default: params.yaml if present); when given, its "
+        "preprocessing settings must match the model's metadata",
+    )
+    parser.add_argument(
+        "--threads", type=int, metavar="N", help="onnxruntime threads (default: runtime.threads)"
+    )
+    parser.add_argument(
+        "--csv", metavar="FILE", help="write every prediction beside the recorded steering"
+    )
+    parser.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+
+
+def _preview(rows: list[dict], n: int = 8) -> list[str]:
+    if not rows:
+        return []
+    step = max(1, len(rows) // n)
+    lines = ["   pair      t [s]  recorded  predicted   error [deg]  latency [ms]"]
+    for r in rows[::step][:n]:
+        err = r["predicted_deg"] - r["recorded_deg"]
+        lines.append(
+            f"  {r['pair']:5d} {r['t_s']:10.3f} {r['recorded_deg']:9.3f} {r['predicted_deg']:10.3f}"
+            f" {err:+13.3f} {r['latency_ms']:13.2f}"
+        )
+    return lines
+
+
+def run(args: argparse.Namespace) -> int:
+    import csv
+    import json
+    from pathlib import Path
+
+    from steerfuse.atomic import atomic_path
+    from steerfuse.config import DEFAULT_PARAMS, load_params
+    from steerfuse.errors import SteerfuseError
+    from steerfuse.runtime.replay import replay_bag
+    from steerfuse.runtime.runner import SteeringRunner
+
+    strict = args.params is not None
+    params = load_params(args.params or DEFAULT_PARAMS, missing_ok=not strict)
+    threads = params.runtime.threads if args.threads is None else args.threads
+    if threads < 0:
+        raise SteerfuseError(f"--threads must not be negative, got {threads}")
+    if args.csv and Path(args.csv).is_dir():
+        raise SteerfuseError("is a folder, not a file", file=args.csv)
+    runner = SteeringRunner(args.model, threads=threads)
+    result = replay_bag(runner, args.bag, params, strict=strict)
+    s = result.summary
+    if args.csv:
+        fields = ["pair", "t_s", "recorded_deg", "predicted_deg", "latency_ms", "events", "t_ns"]
+        try:
+            with atomic_path(args.csv) as tmp, open(tmp, "w", newline="") as fh:
+                writer = csv.DictWriter(fh, fieldnames=fields, extrasaction="ignore")
+                writer.writeheader()
+                writer.writerows(result.rows)
+        except OSError as exc:
+            raise SteerfuseError(f"cannot write ({exc.strerror})", file=args.csv) from None
+    if args.json:
+        print(json.dumps(s, indent=2))
+        return 0
+
+    def f(v, spec: str) -> str:
+        return "n/a" if v is None else format(v, spec)
+
+    print(f"{s['bag']}: {s['pairs']} pairs through {s['model']} ({s['variant']})")
+    print(*_preview(result.rows), sep="\n")
+    print(
+        f"error      RMSE {f(s['rmse'], '.3f')}, MAE {f(s['mae'], '.3f')}, max "
+        f"{f(s['max_abs_error'], '.3f')}, bias {f(s['bias'], '+.3f')} deg; EVA {f(s['eva'], '.3f')}"
+    )
+    print(
+        f"latency    p50 {f(s['latency_ms_p50'], '.2f')} ms, p99 {f(s['latency_ms_p99'], '.2f')} ms "
+        f"per scan (model p50 {f(s['model_ms_p50'], '.2f')} ms); end to end "
+        f"{f(s['end_to_end_fps'], '.1f')} FPS"
+    )
+    if args.csv:
+        print(f"predictions -> {args.csv}")
+    return 0

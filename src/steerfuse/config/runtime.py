@@ -1,0 +1,71 @@
+"""ONNX export and on-car runtime settings (the `export:` and `runtime:` sections)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+
+@dataclass(frozen=True)
+class QuantizationParams:
+    """Optional INT8 static quantization (onnxruntime.quantization), calibrated on training pairs.
+
+    Writes `NAME.int8.onnx` beside the FP32 model; its accuracy change on the test split is
+    measured and stored in `NAME.json`.
+    """
+
+    enabled: bool = False
+    calibration_pairs: int = 64  # evenly spaced training pairs fed to the calibrator
+    method: Literal["minmax", "entropy", "percentile"] = "minmax"
+    per_channel: bool = True
+    format: Literal["qdq", "qoperator"] = "qdq"
+
+    def __post_init__(self) -> None:
+        if self.calibration_pairs < 1:
+            raise ValueError("calibration_pairs must be at least 1")
+
+
+@dataclass(frozen=True)
+class ExportParams:
+    """`steerfuse export`: where, which opset, how parity with PyTorch is proven."""
+
+    out_dir: str = "exports"  # relative to the repository root
+    opset: int = 18
+    # max |onnxruntime - PyTorch| in degrees over real dataset pairs, at batch 1 and 8
+    parity_tolerance_deg: float = 1e-4
+    parity_pairs: int = 8  # pairs checked (batch 1 each, and as one batch)
+    register: bool = True  # register the logged ONNX model in MLflow with alias `candidate`
+    alias: str = "candidate"
+    quantization: QuantizationParams = field(default_factory=QuantizationParams)
+
+    def __post_init__(self) -> None:
+        if not 7 <= self.opset <= 23:
+            raise ValueError(f"opset must be within 7..23, got {self.opset}")
+        if self.parity_tolerance_deg <= 0:
+            raise ValueError("parity_tolerance_deg must be positive")
+        if self.parity_pairs < 1:
+            raise ValueError("parity_pairs must be at least 1")
+
+
+@dataclass(frozen=True)
+class RuntimeParams:
+    """onnxruntime on the car and `steerfuse bench runtime`."""
+
+    target_fps: float = 260.0  # the paper's CPU figure for the default row
+    threads: int = 0  # onnxruntime intra-op threads; 0 = onnxruntime's default (all cores)
+    warmup: int = 20  # untimed runs before measuring
+    repetitions: int = 200  # timed batch-1 runs
+    # synthetic end-to-end input: events in one scan window (DAVIS346 at ~2 M ev/s, 40 Hz)
+    bench_events_per_window: int = 50_000
+    # torch eager beside onnxruntime in the benchmark (when torch is importable)
+    torch_eager: bool = True
+
+    def __post_init__(self) -> None:
+        if self.target_fps <= 0:
+            raise ValueError("target_fps must be positive")
+        if self.threads < 0:
+            raise ValueError("threads must not be negative")
+        if self.warmup < 0 or self.repetitions < 1:
+            raise ValueError("warmup must be >= 0 and repetitions >= 1")
+        if self.bench_events_per_window < 0:
+            raise ValueError("bench_events_per_window must not be negative")

@@ -1,0 +1,133 @@
+"""Training, tracking and report settings (the `train:` and `tracking:` sections)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+# The Table I rows, in the paper's order: the default of `variants`. Plain strings (reading
+# params.yaml never imports torch); `steerfuse train` checks names against steerfuse.models.
+TABLE1_ROWS: tuple[str, ...] = (
+    "event",
+    "lidar",
+    "output",
+    "ramnet",
+    "fpn",
+    "efnet",
+    "drfuser",
+    "cmx",
+    "renet",
+    "safusion",
+    "ours",
+)
+
+
+@dataclass(frozen=True)
+class OptimiserParams:
+    """AdamW + CosineAnnealingWarmRestarts stepped once per epoch, as the reference code does."""
+
+    lr: float = 1e-3
+    weight_decay: float = 1e-2
+    t0_epochs: int = 30
+    t_mult: int = 1
+    eta_min: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.lr <= 0:
+            raise ValueError("lr must be positive")
+        if self.t0_epochs < 1 or self.t_mult < 1:
+            raise ValueError("t0_epochs and t_mult must be at least 1")
+
+
+@dataclass(frozen=True)
+class NormalisationParams:
+    """How stored raw frames become network inputs (see steerfuse.preprocess.normalise).
+
+    `event_log_channels` are the event channels compressed with log1p before standardisation;
+    null = every count channel of the dataset's representation (by channel name). The
+    statistics are estimated on `stats_pairs` evenly spaced training pairs.
+    """
+
+    event_log_channels: tuple[int, ...] | None = None
+    stats_pairs: int = 256
+
+    def __post_init__(self) -> None:
+        if self.stats_pairs < 1:
+            raise ValueError("stats_pairs must be at least 1")
+        if self.event_log_channels is not None and any(c < 0 for c in self.event_log_channels):
+            raise ValueError("event_log_channels must be non-negative channel indices")
+
+
+@dataclass(frozen=True)
+class ComputeParams:
+    """Where training runs: Lightning accelerator, devices per node, nodes, strategy."""
+
+    accelerator: str = "cpu"
+    devices: int = 1
+    nodes: int = 1
+    strategy: str = "auto"
+    precision: str = "32-true"
+    num_workers: int = 0
+    # torch intra-op threads per process; 0 leaves torch's default (all cores)
+    threads: int = 0
+
+    def __post_init__(self) -> None:
+        if self.devices < 1 or self.nodes < 1:
+            raise ValueError("devices and nodes must be at least 1")
+        if self.num_workers < 0 or self.threads < 0:
+            raise ValueError("num_workers and threads must not be negative")
+
+
+@dataclass(frozen=True)
+class TrainParams:
+    """One training recipe for every Table I row."""
+
+    variants: tuple[str, ...] = TABLE1_ROWS
+    epochs: int = 2
+    batch_size: int = 16
+    eval_batch_size: int = 64
+    seed: int = 0
+    kl_weight: float = 0.25
+    flip_p: float = 0.3
+    # 0 = every training pair; otherwise an evenly spaced subset of that many pairs
+    max_train_pairs: int = 320
+    # before each validation, BatchNorm statistics re-estimated with dropout off on this many
+    # evenly spaced training pairs (0 = off: the reference's running averages; see
+    # steerfuse/training/batchnorm.py for why)
+    bn_recalibration_pairs: int = 64
+    optimiser: OptimiserParams = field(default_factory=OptimiserParams)
+    normalisation: NormalisationParams = field(default_factory=NormalisationParams)
+    compute: ComputeParams = field(default_factory=ComputeParams)
+    # bar: a live progress bar; lines: one line per epoch (for DVC/CI logs); auto: bar on a TTY
+    progress: Literal["auto", "bar", "lines"] = "auto"
+    deterministic: Literal["on", "warn", "off"] = "warn"
+
+    def __post_init__(self) -> None:
+        if self.epochs < 1:
+            raise ValueError("epochs must be at least 1")
+        if self.batch_size < 1 or self.eval_batch_size < 1:
+            raise ValueError("batch sizes must be at least 1")
+        if not 0.0 <= self.flip_p <= 1.0:
+            raise ValueError("flip_p must be within [0, 1]")
+        if self.kl_weight < 0:
+            raise ValueError("kl_weight must not be negative")
+        if self.max_train_pairs < 0 or self.bn_recalibration_pairs < 0:
+            raise ValueError("max_train_pairs and bn_recalibration_pairs must not be negative")
+        if not self.variants:
+            raise ValueError("variants must list at least one row")
+        if len(set(self.variants)) != len(self.variants):
+            raise ValueError("variants must not repeat")
+
+
+@dataclass(frozen=True)
+class TrackingParams:
+    """MLflow: the experiment is named after the pipeline; `MLFLOW_TRACKING_URI` overrides `uri`."""
+
+    experiment: str = "table1"
+    uri: str = "sqlite:///mlflow.db"
+    enabled: bool = True
+    log_checkpoint: bool = True
+
+    def __post_init__(self) -> None:
+        if not self.experiment:
+            raise ValueError("experiment must not be empty")

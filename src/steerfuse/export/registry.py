@@ -1,0 +1,86 @@
+"""MLflow for exports: the ONNX model into the row's run, registered with an alias.
+
+Runs are opened by `steerfuse.tracking` (the one place); the ONNX flavour's `log_model`
+needs MLflow's fluent API, so the tracked run is made the active one for that call only.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Iterator, Mapping
+from pathlib import Path
+from typing import Any
+
+from steerfuse.errors import SteerfuseError
+
+# what the logged model needs to be served (skips MLflow's slow requirement inference)
+PIP_REQUIREMENTS = ["onnx", "onnxruntime", "numpy"]
+
+
+def registered_name(experiment: str, variant: str) -> str:
+    return f"steerfuse-{experiment}-{variant}"
+
+
+@contextlib.contextmanager
+def active_run(uri: str, run_id: str) -> Iterator[None]:
+    """Make `run_id` MLflow's active run at `uri` for the duration; restores the URI after."""
+    import mlflow
+
+    previous = mlflow.get_tracking_uri()
+    mlflow.set_tracking_uri(uri)
+    try:
+        with mlflow.start_run(run_id=run_id):
+            yield
+    finally:
+        mlflow.set_tracking_uri(previous)
+
+
+def log_export(
+    run: Any,
+    *,
+    variant: str,
+    experiment: str,
+    onnx_path: Path,
+    report_path: Path,
+    metrics: Mapping[str, float],
+    int8_path: Path | None,
+    register: bool,
+    alias: str,
+    example: Mapping[str, Any],
+    prediction: Any,
+) -> dict[str, Any]:
+    """Log the model (CPU provider), the report and the figures to `run` (a TrackedRun)."""
+    import mlflow
+    import mlflow.onnx
+    import onnx
+    from mlflow.exceptions import MlflowException
+    from mlflow.models import infer_signature
+
+    name = registered_name(experiment, variant) if register else None
+    try:
+        model = onnx.load(str(onnx_path))
+        signature = infer_signature(dict(example), prediction)
+        with active_run(run.uri, run.run_id):
+            info = mlflow.onnx.log_model(
+                model,
+                name="onnx",
+                onnx_execution_providers=["CPUExecutionProvider"],
+                registered_model_name=name,
+                signature=signature,
+                pip_requirements=PIP_REQUIREMENTS,
+                save_as_external_data=False,
+                metadata={"steerfuse_variant": variant},
+            )
+        del model
+        run.log_metrics(metrics)
+        run.log_artifact(report_path, "export")
+        if int8_path is not None:
+            run.log_artifact(int8_path, "export")
+        out: dict[str, Any] = {"run_id": run.run_id, "model_uri": info.model_uri}
+        if name is not None:
+            version = info.registered_model_version
+            run.client.set_registered_model_alias(name, alias, version)
+            out.update({"registered_model": name, "version": int(version), "alias": alias})
+        return out
+    except MlflowException as exc:
+        raise SteerfuseError(f"MLflow ({run.uri}): {str(exc).splitlines()[0]}") from None

@@ -1,0 +1,353 @@
+"""`steerfuse export --variant NAME`: the trained row -> `exports/NAME.onnx` (+ `.json`, `.int8.onnx`).
+
+1. load the checkpoint (`training.load_trained`, the one way) and its dataset's manifest,
+   refusing a dataset that changed since training;
+2. export with a dynamic batch axis into one file whose metadata carries the preprocessing;
+3. `onnx.checker`, then the runtime's own runner loads it (metadata and signature checked);
+4. parity with PyTorch on real pairs at batch 1 and 8;
+5. optionally INT8 static quantization, calibrated on training pairs, with the accuracy change
+   on the test split;
+6. the ONNX model logged to the row's MLflow run and registered with an alias.
+
+Outputs are written to temporary siblings and renamed at the very end: a failure at any step
+leaves nothing behind.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import tempfile
+import time
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from steerfuse import tracking
+from steerfuse.atomic import atomic_path
+from steerfuse.config import Params
+from steerfuse.errors import SteerfuseError
+from steerfuse.export.metadata import build_metadata
+from steerfuse.export.onnx_file import check_onnx, export_onnx
+from steerfuse.export.parity import parity
+from steerfuse.export.quantize import quantize_int8
+from steerfuse.preprocess.normalise import NormStats, normalise_pair
+from steerfuse.runtime.metadata import INPUT_DEPTH, INPUT_EVENTS, preprocessing_from_manifest
+from steerfuse.runtime.runner import SteeringRunner
+
+SPLIT_ORDER = ("test", "val", "train")  # where parity pairs come from, in order of preference
+
+
+def export_paths(params: Params, variant: str, root: str | Path = ".") -> dict[str, Path]:
+    out = Path(root) / params.export.out_dir
+    return {
+        "onnx": out / f"{variant}.onnx",
+        "report": out / f"{variant}.json",
+        "int8": out / f"{variant}.int8.onnx",
+    }
+
+
+def _normalised(
+    dataset: Any, indices: list[int], stats: NormStats
+) -> tuple[np.ndarray, np.ndarray]:
+    pairs = [normalise_pair(dataset[i]["depth"], dataset[i]["events"], stats) for i in indices]
+    return (
+        np.ascontiguousarray(np.stack([p[0] for p in pairs])),
+        np.ascontiguousarray(np.stack([p[1] for p in pairs])),
+    )
+
+
+def parity_pairs(
+    dataset_dir: Path, stats: NormStats, n: int
+) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """`n` real pairs, evenly spaced over the test split (then val, then train if it is short)."""
+    from steerfuse.data import open_dataset
+    from steerfuse.training.data import evenly_spaced
+
+    depth, events, used = [], [], []
+    for split in SPLIT_ORDER:
+        missing = n - sum(len(d) for d in depth)
+        if missing <= 0:
+            break
+        ds = open_dataset(dataset_dir, split)
+        if len(ds) == 0:
+            continue
+        d, e = _normalised(ds, evenly_spaced(len(ds), min(missing, len(ds))), stats)
+        depth.append(d)
+        events.append(e)
+        used.append(f"{split}:{len(d)}")
+    if not depth:
+        raise SteerfuseError("the dataset has no pairs to check parity on", file=str(dataset_dir))
+    return np.concatenate(depth), np.concatenate(events), used
+
+
+def split_predictions(
+    runners: list[SteeringRunner], dataset_dir: Path, split: str, stats: NormStats, batch: int
+) -> tuple[list[np.ndarray], np.ndarray]:
+    """Every runner's predictions over a whole split (batched), and the recorded steering."""
+    from steerfuse.data import open_dataset
+
+    ds = open_dataset(dataset_dir, split)
+    preds: list[list[np.ndarray]] = [[] for _ in runners]
+    for start in range(0, len(ds), batch):
+        depth, events = _normalised(ds, list(range(start, min(start + batch, len(ds)))), stats)
+        for out, runner in zip(preds, runners, strict=True):
+            out.append(runner.infer(depth, events))
+    truth = np.asarray(ds.steering_deg, np.float32)
+    return [np.concatenate(p) if p else np.zeros(0, np.float32) for p in preds], truth
+
+
+def int8_accuracy(
+    fp32: SteeringRunner, int8: SteeringRunner, dataset_dir: Path, stats: NormStats, batch: int
+) -> dict[str, Any]:
+    """Test-split metrics of both models (the training's metric definition) and their change."""
+    import torch
+
+    from steerfuse.training.evaluate import compute_metrics
+
+    (p32, p8), truth = split_predictions([fp32, int8], dataset_dir, "test", stats, batch)
+    if len(truth) == 0:
+        return {"test_pairs": 0, "note": "no test pairs: accuracy change not measured"}
+    t = torch.from_numpy(truth)
+    m32 = compute_metrics(torch.from_numpy(p32), t)
+    m8 = compute_metrics(torch.from_numpy(p8), t)
+    return {
+        "test_pairs": len(truth),
+        "fp32": m32,
+        "int8": m8,
+        "change": {k: (m8[k] - m32[k]) if None not in (m8[k], m32[k]) else None for k in m32},
+        "max_abs_diff_deg": float(np.max(np.abs(p8.astype(np.float64) - p32))),
+        "size_bytes": int(int8.path.stat().st_size),
+    }
+
+
+def calibration_notes(manifest: dict[str, Any], pre: Any) -> list[str]:
+    """Sequences whose calibration or scan layout differ from the one the model carries."""
+    notes = []
+    for seq in manifest["sequences"]:
+        cal, scan = seq["calibration"], seq["scan"]
+        for key in ("K", "D", "R_lidar_to_optical", "t_lidar_to_optical"):
+            a, b = np.asarray(cal[key], float).ravel(), np.asarray(pre.camera[key], float).ravel()
+            if a.shape != b.shape or not np.allclose(a, b, rtol=1e-6):
+                notes.append(
+                    f"sequence {seq['name']}: calibration {key} differs from the exported one"
+                )
+        if scan["beams"] != pre.scan["beams"] or not np.isclose(
+            scan["angle_min"], pre.scan["angle_min"]
+        ):
+            notes.append(f"sequence {seq['name']}: LaserScan layout differs from the exported one")
+    return notes
+
+
+def _check_dataset(trained: Any, data: Any) -> None:
+    want = trained.summary.get("dataset_manifest_sha256")
+    if want and want != data.manifest_sha256:
+        raise SteerfuseError(
+            f"the dataset changed since {trained.module.variant} was trained (manifest sha256 "
+            f"{data.manifest_sha256[:12]}, trained on {want[:12]}): re-run `steerfuse train`",
+            file=str(data.path),
+        )
+
+
+@contextlib.contextmanager
+def _maybe(path: Path | None):
+    if path is None:
+        yield None
+    else:
+        with atomic_path(path) as tmp:
+            yield tmp
+
+
+@contextlib.contextmanager
+def _named_copies(files: dict[str, Path]):
+    """Hard links (or copies) of temporary outputs under their final names, for MLflow."""
+    import shutil
+
+    with tempfile.TemporaryDirectory(prefix="steerfuse-export-") as tmp:
+        out = {}
+        for name, path in files.items():
+            dest = Path(tmp) / name
+            try:
+                os.link(path, dest)
+            except OSError:
+                shutil.copyfile(path, dest)
+            out[name] = dest
+        yield out
+
+
+def export_variant(
+    params: Params,
+    variant: str,
+    *,
+    root: str | Path = ".",
+    force: bool = False,
+    quantize: bool | None = None,
+) -> dict[str, Any]:
+    """Export the trained `variant` (see the module doc); returns the report (`NAME.json`)."""
+    import torch
+
+    from steerfuse.data import open_dataset
+    from steerfuse.data.dataset import read_manifest
+    from steerfuse.models import prediction_only
+    from steerfuse.training.checkpoint import load_trained
+    from steerfuse.training.data import evenly_spaced
+    from steerfuse.training.fit import check_variant, dataset_info
+    from steerfuse.training.state import MODEL_FILE, file_sha256, model_dir
+
+    check_variant(variant)
+    root = Path(root)
+    ex = params.export
+    quantize = ex.quantization.enabled if quantize is None else quantize
+    paths = export_paths(params, variant, root)
+    wanted = [paths["onnx"], paths["report"]] + ([paths["int8"]] if quantize else [])
+    if not force:
+        for p in wanted:
+            if p.exists():
+                raise SteerfuseError("output exists (use --force to replace it)", file=str(p))
+
+    started = time.perf_counter()
+    trained = load_trained(model_dir(params, variant, root))
+    if trained.module.variant != variant:
+        raise SteerfuseError(
+            f"checkpoint holds variant {trained.module.variant!r}, not {variant!r}",
+            file=str(trained.path),
+        )
+    data = dataset_info(params, root)
+    _check_dataset(trained, data)
+    manifest = read_manifest(data.path)
+    stats = trained.stats
+    try:
+        pre = preprocessing_from_manifest(manifest, stats)
+        notes = calibration_notes(manifest, pre)
+    except (KeyError, TypeError, IndexError) as exc:
+        raise SteerfuseError(
+            f"the dataset manifest lacks {exc} (extracted by an older steerfuse?)",
+            file=str(data.path / "manifest.json"),
+        ) from None
+    pre.validate(str(data.path / "manifest.json"))
+    depth, events, used = parity_pairs(data.path, stats, ex.parity_pairs)
+    trained_input = trained.summary.get("input") or {}
+    for name, shape, want in (
+        ("depth", depth.shape[1:], pre.depth_shape),
+        ("events", events.shape[1:], pre.events_shape),
+    ):
+        if tuple(shape) != tuple(want) or (
+            trained_input.get(name) and tuple(trained_input[name]) != tuple(want)
+        ):
+            raise SteerfuseError(
+                f"{name} input {tuple(shape)} (trained on {trained_input.get(name)}) does not "
+                f"match the dataset's preprocessing {want}",
+                file=str(data.path),
+            )
+    if params.train.compute.threads:
+        torch.set_num_threads(params.train.compute.threads)
+    net = prediction_only(trained.module.network).eval()
+
+    def reference(d: np.ndarray, e: np.ndarray) -> np.ndarray:
+        with torch.inference_mode():
+            return net(torch.from_numpy(d), torch.from_numpy(e)).numpy()
+
+    # example batch of two real pairs (batch 1 would let the exporter fix the batch size)
+    pick = [0, 1] if len(depth) > 1 else [0, 0]
+    ex_d, ex_e = torch.from_numpy(depth[pick]), torch.from_numpy(events[pick])
+    commit, dirty = tracking.git_state(root)
+    ckpt = trained.path / MODEL_FILE
+    model_record = {
+        "variant": variant,
+        "model_params": asdict(trained.module.model_params),
+        "depth_channels": int(pre.depth_shape[0]),
+        "event_channels": int(pre.events_shape[0]),
+    }
+    run_id = trained.summary.get("mlflow_run_id")
+    with (
+        atomic_path(paths["onnx"]) as tmp_onnx,
+        atomic_path(paths["report"]) as tmp_report,
+        _maybe(paths["int8"] if quantize else None) as tmp_int8,
+    ):
+        metadata = build_metadata(
+            variant=variant,
+            pre=pre,
+            opset=ex.opset,
+            model=model_record,
+            git_commit=commit,
+            git_dirty=dirty,
+            mlflow_run_id=run_id,
+            dataset_sha256=data.manifest_sha256,
+            checkpoint=ckpt.relative_to(root) if ckpt.is_relative_to(root) else ckpt,
+            checkpoint_sha256=file_sha256(ckpt),
+        )
+        t0 = time.perf_counter()
+        weights = export_onnx(
+            net, ex_d, ex_e, tmp_onnx, opset=ex.opset, metadata=metadata, name=variant
+        )
+        export_s = time.perf_counter() - t0
+        check_onnx(tmp_onnx)
+        runner = SteeringRunner(tmp_onnx)
+        result = parity(
+            reference, runner.infer, depth, events, tolerance_deg=ex.parity_tolerance_deg
+        )
+        result["pairs_from"] = used
+        report: dict[str, Any] = {
+            "variant": variant,
+            "onnx": str(paths["onnx"]),
+            "size_bytes": tmp_onnx.stat().st_size,
+            "weight_bytes": weights,
+            "external_data": False,
+            "opset": ex.opset,
+            "dynamic_batch": True,
+            "checker": "passed",
+            "parity": result,
+            "export_seconds": round(export_s, 3),
+            "metadata": {k: v for k, v in metadata.items() if len(v) < 200},
+            "notes": notes,
+        }
+        if quantize:
+            assert tmp_int8 is not None
+            train = open_dataset(data.path, "train")
+            calib_idx = evenly_spaced(len(train), ex.quantization.calibration_pairs)
+            calibration = (
+                normalise_pair(train[i]["depth"], train[i]["events"], stats) for i in calib_idx
+            )
+            settings = quantize_int8(tmp_onnx, tmp_int8, calibration, ex.quantization, metadata)
+            accuracy = int8_accuracy(
+                runner, SteeringRunner(tmp_int8), data.path, stats, params.train.eval_batch_size
+            )
+            report["int8"] = {"onnx": str(paths["int8"]), **settings, **accuracy}
+        report["seconds"] = round(time.perf_counter() - started, 3)
+        tmp_report.write_text(json.dumps(report, indent=2) + "\n")
+        if params.tracking.enabled:
+            from steerfuse.export.registry import log_export
+
+            files = {paths["onnx"].name: tmp_onnx, paths["report"].name: tmp_report}
+            if tmp_int8 is not None:
+                files[paths["int8"].name] = tmp_int8
+            metrics = {
+                "export.parity_max_abs_diff_deg": result["max_abs_diff_deg"],
+                "export.size_bytes": report["size_bytes"],
+            }
+            for key, value in (report.get("int8", {}).get("change") or {}).items():
+                if value is not None:
+                    metrics[f"int8.test_{key}_change"] = value
+            # the row's run (opened only now: a failed export leaves the training run alone)
+            with (
+                tracking.open_run(params, variant, stage="export", run_id=run_id, root=root) as run,
+                _named_copies(files) as named,
+            ):
+                report["mlflow"] = log_export(
+                    run,
+                    variant=variant,
+                    experiment=params.tracking.experiment,
+                    onnx_path=named[paths["onnx"].name],
+                    report_path=named[paths["report"].name],
+                    metrics=metrics,
+                    int8_path=named.get(paths["int8"].name),
+                    register=ex.register,
+                    alias=ex.alias,
+                    example={INPUT_DEPTH: depth[:1], INPUT_EVENTS: events[:1]},
+                    prediction=reference(depth[:1], events[:1]),
+                )
+            tmp_report.write_text(json.dumps(report, indent=2) + "\n")
+    return report

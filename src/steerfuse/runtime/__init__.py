@@ -1,0 +1,19 @@
+"""The car's side: an exported model run with numpy + onnxruntime (+ rosbags, OpenCV) only.
+
+Never imports torch, Lightning, MLflow or onnx (a test enforces it). Public API:
+
+- `SteeringRunner(model, *, threads=0, expect=None)`: `predict(ranges_prev, ranges_curr, x, y,
+  polarity, t_ns, t_start_ns, t_end_ns) -> degrees`; the steps `depth_map`, `event_frame`,
+  `model_inputs`, `infer` for callers that keep state between scans.
+- `Preprocessing`, `read_metadata`: the model's metadata record (runtime/metadata.py).
+- `EventBuffer`: raw events held until their window is taken.
+- `steerfuse.runtime.replay.replay_bag(runner, bag, params)`: a recording through the runner
+  (`steerfuse run`; imported on demand, it pulls in the bag reader).
+- `steerfuse.runtime.bench.benchmark(runner, ...)`: `steerfuse bench runtime`.
+"""
+
+from steerfuse.runtime.buffer import EventBuffer
+from steerfuse.runtime.metadata import Preprocessing, read_metadata
+from steerfuse.runtime.runner import SteeringRunner, open_session
+
+__all__ = ["EventBuffer", "Preprocessing", "SteeringRunner", "open_session", "read_metadata"]

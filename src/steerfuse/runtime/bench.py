@@ -1,0 +1,183 @@
+"""`steerfuse bench runtime`: batch-1 speed of an exported model on this CPU, with and without
+the runner's preprocessing (numpy + onnxruntime only; the PyTorch comparison lives in export/).
+
+- model alone: the bare `InferenceSession.run` on one normalised pair (p50, p99, FPS);
+- runner overhead: what `SteeringRunner.infer` adds to the bare call (its input checks,
+  `feed`), timed on its own (it is deterministic; the model's time is not); the whole
+  `infer` is also timed interleaved with the bare call, so that load from other processes
+  hits both alike;
+- end to end: what the car does per scan: the new scan's depth map, the event frame of the
+  window, normalisation and inference (the previous scan's depth map is kept from before).
+
+The input is synthetic but shaped like the car's: a corridor scan of the model's LaserScan
+layout and `events_per_window` uniformly spread events over one 25 ms window.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import onnxruntime as ort
+
+from steerfuse.runtime.metadata import INPUT_DEPTH, INPUT_EVENTS, OUTPUT
+from steerfuse.runtime.runner import SteeringRunner
+
+WINDOW_NS = 25_000_000  # 40 Hz LiDAR
+
+
+def corridor_scan(runner: SteeringRunner, shift_m: float = 0.0, seed: int = 0) -> np.ndarray:
+    """Ranges of walls 1 m to each side and 5 m ahead (plus noise) in the model's beam layout."""
+    g, n = runner.preprocessing.scan_geometry, runner.preprocessing.beams
+    angles = g.angle_min + g.angle_increment * np.arange(n)
+    with np.errstate(divide="ignore"):
+        side = (1.0 + shift_m) / np.abs(np.sin(angles))
+        front = 5.0 / np.maximum(np.cos(angles), 1e-9)
+    r = np.minimum(side, np.where(np.cos(angles) > 0, front, np.inf))
+    r = r + np.random.default_rng(seed).normal(0.0, 0.01, n)
+    return np.where(r > g.range_max, np.inf, r).astype(np.float32)
+
+
+def synthetic_events(runner: SteeringRunner, count: int, seed: int = 0):
+    spec = runner.preprocessing.event_spec
+    rng = np.random.default_rng(seed)
+    return (
+        rng.integers(0, spec.width, count).astype(np.uint16),
+        rng.integers(0, spec.height, count).astype(np.uint16),
+        rng.integers(0, 2, count).astype(np.uint8),
+        np.sort(rng.integers(0, WINDOW_NS, count)).astype(np.int64),
+    )
+
+
+def _ms(samples: list[float]) -> dict[str, float]:
+    a = np.asarray(samples) * 1e3
+    return {
+        "p50": float(np.percentile(a, 50)),
+        "p99": float(np.percentile(a, 99)),
+        "mean": float(a.mean()),
+    }
+
+
+def _timed(fn: Callable[[], Any]) -> float:
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
+
+
+def machine() -> dict[str, Any]:
+    """What the figures were measured on (load average: other processes sharing the cores)."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            cpu = next(
+                (ln.split(":", 1)[1].strip() for ln in fh if ln.startswith("model name")), cpu
+            )
+    except OSError:
+        pass
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
+    return {
+        "cpu": cpu,
+        "cpus": os.cpu_count(),
+        "load_average_1min": load,
+        "onnxruntime": ort.__version__,
+        "python": platform.python_version(),
+    }
+
+
+def benchmark(
+    runner: SteeringRunner,
+    *,
+    warmup: int,
+    repetitions: int,
+    events_per_window: int,
+    target_fps: float,
+    threads: int,
+) -> dict[str, Any]:
+    """The figures of the module doc, as one JSON-able dict (keys documented in exports/README.md)."""
+    load_before = machine()["load_average_1min"]
+    scan_a, scan_b = corridor_scan(runner, 0.0, 1), corridor_scan(runner, 0.05, 2)
+    x, y, p, t = synthetic_events(runner, events_per_window)
+    depth_a = runner.depth_map(scan_a)
+    frame = runner.event_frame(x, y, p, t, 0, WINDOW_NS)
+    depth, events = runner.model_inputs(depth_a, runner.depth_map(scan_b), frame)
+    session = runner.session
+    feed = {INPUT_DEPTH: depth, INPUT_EVENTS: events}
+
+    def bare() -> None:
+        session.run([OUTPUT], feed)
+
+    def wrapped() -> None:
+        runner.infer(depth, events)
+
+    def checks() -> None:
+        runner.feed(depth, events)
+
+    def car_step() -> None:
+        d = runner.depth_map(scan_b)
+        f = runner.event_frame(x, y, p, t, 0, WINDOW_NS)
+        dd, ee = runner.model_inputs(depth_a, d, f)
+        runner.infer(dd, ee)
+
+    for _ in range(warmup):
+        bare()
+        wrapped()
+    bare_s, runner_s = [], []
+    for _ in range(repetitions):  # interleaved: both see the same load
+        bare_s.append(_timed(bare))
+        runner_s.append(_timed(wrapped))
+    checks_s = [_timed(checks) for _ in range(max(repetitions, 1000))]
+    for _ in range(min(warmup, 5)):
+        car_step()
+    e2e_s, depth_s, frame_s, norm_s = [], [], [], []
+    for _ in range(repetitions):
+        e2e_s.append(_timed(car_step))
+    for _ in range(repetitions):  # the preprocessing steps on their own
+        depth_s.append(_timed(lambda: runner.depth_map(scan_b)))
+        frame_s.append(_timed(lambda: runner.event_frame(x, y, p, t, 0, WINDOW_NS)))
+        norm_s.append(_timed(lambda: runner.model_inputs(depth_a, depth_a, frame)))
+
+    model, wrapper, e2e = _ms(bare_s), _ms(runner_s), _ms(e2e_s)
+    fps = 1e3 / model["mean"]
+    e2e_fps = 1e3 / e2e["mean"]
+    overhead_ms = _ms(checks_s)["p50"]
+    steps = {
+        "depth_map": _ms(depth_s)["p50"],
+        "event_frame": _ms(frame_s)["p50"],
+        "normalise": _ms(norm_s)["p50"],
+    }
+    info = machine()
+    info["load_average_1min_before"] = load_before
+    return {
+        "model": str(runner.path),
+        "variant": runner.variant,
+        "input": {"depth": list(depth.shape), "events": list(events.shape)},
+        "threads": threads,
+        "onnxruntime_threads": "default (all cores)" if threads == 0 else threads,
+        "warmup": warmup,
+        "repetitions": repetitions,
+        "fps": fps,
+        "latency_ms_p50": model["p50"],
+        "latency_ms_p99": model["p99"],
+        "latency_ms_mean": model["mean"],
+        "runner_latency_ms_p50": wrapper["p50"],
+        "runner_overhead_ms": overhead_ms,
+        "runner_overhead_ratio": overhead_ms / model["p50"],
+        # preprocessing (one depth map, the event frame, normalisation) beside the model
+        "preprocess_overhead_ratio": sum(steps.values()) / model["p50"],
+        "end_to_end_fps": e2e_fps,
+        "end_to_end_latency_ms_p50": e2e["p50"],
+        "end_to_end_latency_ms_p99": e2e["p99"],
+        "preprocess_ms_p50": steps,
+        "events_per_window": events_per_window,
+        "target_fps": target_fps,
+        # the car gets what end to end delivers; the model alone is reported beside it
+        "pass": e2e_fps >= target_fps,
+        "model_pass": fps >= target_fps,
+        "torch_eager_fps": None,
+        "ort_vs_torch_eager": None,
+        "machine": info,
+    }

@@ -1,0 +1,273 @@
+"""Replay a recording through the runner: predictions beside the recorded steering, and latency.
+
+The bag is read and paired by extraction's own code (`open_bag`, `plan_bag`: topics, scan
+stamps, cleansed pairs and their recorded steering; the event decoder). The runner then gets
+what the car would hand it: each scan's ranges as it arrives, and the raw events of each
+window [t_k, t_k+1). A window is taken once the bag clock is `pairing.reorder_horizon_s` past
+its end, as extraction closes it, so a replay sees exactly the pairs of the dataset.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from steerfuse.bags import types as T
+from steerfuse.bags.event_packet import EventPacketError
+from steerfuse.bags.events import EventDecodeError
+from steerfuse.bags.reader import open_bag
+from steerfuse.config import Params
+from steerfuse.data.extract import _EventSource
+from steerfuse.data.plan import BagPlan, plan_bag
+from steerfuse.errors import SteerfuseError
+from steerfuse.preprocess.events import EventFrameSpec
+from steerfuse.runtime.buffer import EventBuffer
+from steerfuse.runtime.metadata import Preprocessing
+from steerfuse.runtime.runner import SteeringRunner
+
+
+@dataclass
+class ReplayResult:
+    rows: list[dict[str, Any]] = field(default_factory=list)
+    summary: dict[str, Any] = field(default_factory=dict)
+
+
+def _bag_facts(plan: BagPlan, view: str) -> dict[str, Any]:
+    g = plan.scan_geometry
+    facts: dict[str, Any] = {
+        "sensor size": [plan.camera.width, plan.camera.height],
+        "scan beams": plan.beams,
+        "scan angle_min": g.angle_min,
+        "scan angle_increment": g.angle_increment,
+        "scan range_min": g.range_min,
+        "scan range_max": g.range_max,
+    }
+    if view == "camera" and plan.calibration_source == "camera_info":
+        facts["camera_info K"] = np.asarray(plan.camera.K).tolist()
+        facts["camera_info D"] = np.asarray(plan.camera.D).ravel().tolist()
+    return facts
+
+
+def _model_facts(pre: Preprocessing, keys: set[str]) -> dict[str, Any]:
+    r, s, c = pre.resolution, pre.scan, pre.camera
+    facts = {
+        "sensor size": [r["sensor_width"], r["sensor_height"]],
+        "scan beams": s["beams"],
+        "scan angle_min": s["angle_min"],
+        "scan angle_increment": s["angle_increment"],
+        "scan range_min": s["range_min"],
+        "scan range_max": s["range_max"],
+        "camera_info K": c["K"],
+        "camera_info D": c["D"],
+    }
+    return {k: v for k, v in facts.items() if k in keys}
+
+
+def _close(a: Any, b: Any) -> bool:
+    x, y = np.asarray(a, np.float64).ravel(), np.asarray(b, np.float64).ravel()
+    if x.size != y.size:  # distortion given as 4, 5 or 8 coefficients: missing ones are 0
+        n = max(x.size, y.size)
+        x, y = np.pad(x, (0, n - x.size)), np.pad(y, (0, n - y.size))
+    return bool(np.allclose(x, y, rtol=1e-5, atol=1e-7))
+
+
+def params_preprocessing(params: Params, plan: BagPlan, model: Preprocessing) -> Preprocessing:
+    """The preprocessing `params` would have given this bag (normalisation: the model's)."""
+    ex = params.extract
+    spec = EventFrameSpec(
+        width=plan.camera.width,
+        height=plan.camera.height,
+        downscale=ex.downscale,
+        representation=ex.events.representation,
+        time_bins=ex.events.time_bins,
+        dtype=ex.events.dtype,
+    )
+    d, g = ex.depth, plan.scan_geometry
+    return Preprocessing(
+        resolution={
+            "width": spec.out_width,
+            "height": spec.out_height,
+            "sensor_width": spec.width,
+            "sensor_height": spec.height,
+            "downscale": spec.downscale,
+        },
+        events={
+            "representation": spec.representation,
+            "time_bins": spec.time_bins,
+            "dtype": spec.dtype,
+        },
+        depth={
+            "view": d.view,
+            "max_range_m": d.max_range_m,
+            "min_depth_m": d.min_depth_m,
+            "fov_margin": d.fov_margin,
+            "bev_range_m": d.bev_range_m,
+        },
+        camera={
+            "width": plan.camera.width,
+            "height": plan.camera.height,
+            "K": np.asarray(plan.camera.K).tolist(),
+            "D": np.asarray(plan.camera.D).ravel().tolist(),
+            "R_lidar_to_optical": np.asarray(plan.camera.R).tolist(),
+            "t_lidar_to_optical": np.asarray(plan.camera.t).tolist(),
+        },
+        scan={
+            "angle_min": g.angle_min,
+            "angle_increment": g.angle_increment,
+            "range_min": g.range_min,
+            "range_max": g.range_max,
+            "beams": plan.beams,
+        },
+        normalisation=model.normalisation,
+    )
+
+
+def check_bag(runner: SteeringRunner, plan: BagPlan, params: Params, *, strict: bool) -> None:
+    """Refuse a bag (or, with `strict`, parameters) whose preprocessing differs from the model's."""
+    pre = runner.preprocessing
+    bag = _bag_facts(plan, pre.view)
+    model = _model_facts(pre, set(bag))
+    for key, value in bag.items():
+        if not _close(value, model[key]):
+            raise SteerfuseError(
+                f"{key} is {value}, but the model was trained with {model[key]} ({runner.path})",
+                file=plan.path,
+            )
+    if strict:
+        diffs = pre.differences(params_preprocessing(params, plan, pre), rtol=1e-5)
+        if diffs:
+            more = f" (+{len(diffs) - 1} more)" if len(diffs) > 1 else ""
+            raise SteerfuseError(
+                f"the parameters' preprocessing does not match the model's: {diffs[0]}{more}",
+                file=str(runner.path),
+            )
+
+
+def _percentile(values: list[float], q: float) -> float | None:
+    return float(np.percentile(values, q)) if values else None
+
+
+def error_figures(recorded: np.ndarray, predicted: np.ndarray) -> dict[str, float | None]:
+    """RMSE, MAE, max |error|, bias (degrees) and explained variance, numpy formulas."""
+    if len(recorded) == 0:
+        return dict.fromkeys(("rmse", "mae", "max_abs_error", "bias", "eva"))
+    err = predicted - recorded
+    var = float(np.var(recorded))
+    return {
+        "rmse": float(np.sqrt(np.mean(err**2))),
+        "mae": float(np.mean(np.abs(err))),
+        "max_abs_error": float(np.max(np.abs(err))),
+        "bias": float(np.mean(err)),
+        "eva": float(1.0 - np.var(err) / var) if var > 0 else None,
+    }
+
+
+def replay_bag(
+    runner: SteeringRunner, bag_path: str | Path, params: Params, *, strict: bool = False
+) -> ReplayResult:
+    """Predict every cleansed pair of the bag with `runner`; see the module doc."""
+    path = Path(bag_path)
+    name = path.name[: -len(path.suffix)] if path.suffix else path.name
+    started = time.perf_counter()
+    with open_bag(path) as bag:
+        plan = plan_bag(bag, name, "test", params)
+        check_bag(runner, plan, params, strict=strict)
+        scan_topic, ev_topic = plan.topics.roles["scan"], plan.topics.roles["events"]
+        assert scan_topic is not None and ev_topic is not None
+        kept = [int(k) for k in plan.kept]
+        needed = set(kept) | {k + 1 for k in kept}
+        stamps = plan.scan_stamps
+        horizon = round(params.extract.pairing.reorder_horizon_s * 1e9)
+        source = _EventSource(plan)
+        buffer = EventBuffer()
+        depth: dict[int, np.ndarray] = {}
+        depth_ms: dict[int, float] = {}
+        result = ReplayResult()
+        model_ms: list[float] = []
+        latency_ms: list[float] = []
+        nxt = 0
+        j = -1
+
+        def emit(k: int) -> None:
+            t0, t1 = int(stamps[k]), int(stamps[k + 1])
+            x, y, p, t = buffer.take(t0, t1)
+            a = time.perf_counter()
+            frame = runner.event_frame(x, y, p, t, t0, t1)
+            d, e = runner.model_inputs(depth[k], depth[k + 1], frame)
+            b = time.perf_counter()
+            predicted = float(runner.infer(d, e)[0])
+            c = time.perf_counter()
+            model_ms.append((c - b) * 1e3)
+            latency_ms.append(depth_ms[k + 1] + (c - a) * 1e3)
+            result.rows.append(
+                {
+                    "pair": k,
+                    "t_ns": t1,
+                    "t_s": round((t1 - int(stamps[0])) / 1e9, 6),
+                    "events": len(t),
+                    "recorded_deg": float(plan.targets_deg[k]),
+                    "predicted_deg": predicted,
+                    "latency_ms": round(latency_ms[-1], 4),
+                }
+            )
+            for old in [s for s in depth if s <= k]:
+                del depth[old]
+
+        for topic, time_ns, raw in bag.messages([scan_topic, ev_topic]):
+            if topic == scan_topic:
+                j += 1
+                if j in needed:
+                    msg = bag.deserialize(raw, T.LASER_SCAN, topic=topic, time_ns=time_ns)
+                    ranges = np.asarray(msg.ranges, np.float32)
+                    a = time.perf_counter()
+                    depth[j] = runner.depth_map(ranges)
+                    depth_ms[j] = (time.perf_counter() - a) * 1e3
+            else:
+                try:
+                    ev = source.decode(raw)
+                except (EventDecodeError, EventPacketError) as exc:
+                    raise SteerfuseError(
+                        str(exc), file=str(path), topic=topic, time_ns=time_ns
+                    ) from None
+                buffer.add(ev.x, ev.y, ev.polarity, ev.t_ns)
+            limit = time_ns - plan.clock_offset_ns - horizon
+            while nxt < len(kept) and stamps[kept[nxt] + 1] <= limit and kept[nxt] + 1 in depth:
+                emit(kept[nxt])
+                nxt += 1
+        while nxt < len(kept):
+            k = kept[nxt]
+            if k not in depth or k + 1 not in depth:
+                raise SteerfuseError(
+                    f"pair {k} lacks a scan in the second pass (bag changed?)",
+                    file=str(path),
+                    topic=scan_topic,
+                )
+            emit(k)
+            nxt += 1
+
+    recorded = np.asarray([r["recorded_deg"] for r in result.rows])
+    predicted = np.asarray([r["predicted_deg"] for r in result.rows])
+    mean_latency = float(np.mean(latency_ms)) if latency_ms else math.nan
+    result.summary = {
+        "bag": str(path),
+        "model": str(runner.path),
+        "variant": runner.variant,
+        "pairs": len(result.rows),
+        "candidate_pairs": plan.n_pairs,
+        "dropped_pairs": {k: int(v.sum()) for k, v in plan.drop.items()},
+        "steering_source": plan.topics.steering,
+        **error_figures(recorded, predicted),
+        "latency_ms_p50": _percentile(latency_ms, 50),
+        "latency_ms_p99": _percentile(latency_ms, 99),
+        "model_ms_p50": _percentile(model_ms, 50),
+        "end_to_end_fps": 1e3 / mean_latency if latency_ms else None,
+        "late_events": buffer.late,
+        "notes": list(plan.notes),
+        "seconds": round(time.perf_counter() - started, 3),
+    }
+    return result

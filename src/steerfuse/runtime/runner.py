@@ -1,0 +1,231 @@
+"""The car's runner: two LaserScans and the events between them -> steering in degrees.
+
+numpy + onnxruntime (+ OpenCV through the shared preprocessing) only. Every step is the
+extraction's and the training's own code (`steerfuse.preprocess`): scan -> depth map
+(`depth_image` / `bev_image`), events -> stored frame (`EventAccumulator`), stored -> float
+(`depth_to_float`, `frame_to_float`), then the training normalisation (`normalise_pair`),
+with every setting read from the model's metadata. Inputs are checked on the way in, so bad
+data fails as one clear `SteerfuseError` rather than deep inside onnxruntime.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import onnxruntime as ort
+
+from steerfuse.errors import SteerfuseError
+from steerfuse.preprocess.depth import bev_image, depth_image, depth_to_float
+from steerfuse.preprocess.events import EventAccumulator, frame_to_float
+from steerfuse.preprocess.normalise import normalise_pair
+from steerfuse.runtime.metadata import (
+    INPUT_DEPTH,
+    INPUT_EVENTS,
+    KEY_VARIANT,
+    OUTPUT,
+    Preprocessing,
+    read_metadata,
+)
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip() or type(exc).__name__
+    return text.splitlines()[0]
+
+
+def open_session(path: str | Path, *, threads: int = 0) -> ort.InferenceSession:
+    """A CPU onnxruntime session; a missing or non-ONNX file is one clear error."""
+    path = Path(path)
+    if not path.is_file():
+        raise SteerfuseError("no such model file", file=str(path))
+    options = ort.SessionOptions()
+    options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+    options.intra_op_num_threads = threads
+    options.inter_op_num_threads = 1
+    options.log_severity_level = 3  # errors only; the message is ours
+    try:
+        return ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+    except Exception as exc:  # onnxruntime raises its own exception types (Fail, InvalidProtobuf)
+        raise SteerfuseError(
+            f"not a loadable ONNX model (onnxruntime: {_first_line(exc)})", file=str(path)
+        ) from None
+
+
+class SteeringRunner:
+    """An exported steerfuse model and the preprocessing its metadata prescribes.
+
+    `expect`: the preprocessing the caller's pipeline is set up for (e.g. from its params);
+    any difference from the model's metadata is refused.
+    """
+
+    def __init__(
+        self, model: str | Path, *, threads: int = 0, expect: Preprocessing | None = None
+    ) -> None:
+        self.path = Path(model)
+        source = str(self.path)
+        self.session = open_session(self.path, threads=threads)
+        meta = self.session.get_modelmeta()
+        self.metadata: dict[str, str] = dict(meta.custom_metadata_map)
+        self.preprocessing = read_metadata(self.metadata, source=source)
+        self.variant = self.metadata.get(KEY_VARIANT, "unknown")
+        self._check_signature(source)
+        if expect is not None:
+            diffs = self.preprocessing.differences(expect)
+            if diffs:
+                more = f" (+{len(diffs) - 1} more)" if len(diffs) > 1 else ""
+                raise SteerfuseError(
+                    f"preprocessing does not match the model's: {diffs[0]}{more}", file=source
+                )
+        pre = self.preprocessing
+        self._spec = pre.event_spec
+        self._dspec = pre.depth_spec
+        self._scan = pre.scan_geometry
+        self._camera = pre.camera_model
+        self._stats = pre.stats
+        self._acc: EventAccumulator | None = None
+        self._depth_shape = pre.depth_shape
+        self._events_shape = pre.events_shape
+        self._output = [OUTPUT]
+
+    def _check_signature(self, source: str) -> None:
+        pre = self.preprocessing
+        inputs = {i.name: i for i in self.session.get_inputs()}
+        want = {INPUT_DEPTH: pre.depth_shape, INPUT_EVENTS: pre.events_shape}
+        if set(inputs) != set(want):
+            raise SteerfuseError(
+                f"model inputs are {sorted(inputs)}, expected {sorted(want)}", file=source
+            )
+        for name, shape in want.items():
+            arg = inputs[name]
+            dims = list(arg.shape)
+            if arg.type != "tensor(float)" or len(dims) != 4 or tuple(dims[1:]) != shape:
+                raise SteerfuseError(
+                    f"model input {name} is {arg.type} {dims}, but its metadata says float32 "
+                    f"[batch, {', '.join(map(str, shape))}]",
+                    file=source,
+                )
+        outputs = [o.name for o in self.session.get_outputs()]
+        if outputs != [OUTPUT]:
+            raise SteerfuseError(f"model outputs are {outputs}, expected [{OUTPUT!r}]", file=source)
+
+    # -- the network alone ------------------------------------------------------------------
+    def _check_tensor(self, name: str, array: Any, shape: tuple[int, int, int]) -> np.ndarray:
+        if not isinstance(array, np.ndarray):
+            raise SteerfuseError(f"{name} must be a numpy array, got {type(array).__name__}")
+        if array.dtype != np.float32:
+            raise SteerfuseError(f"{name} must be float32, got {array.dtype}")
+        if array.ndim == 3:
+            array = array[None]
+        if array.ndim != 4 or array.shape[1:] != shape or array.shape[0] < 1:
+            raise SteerfuseError(
+                f"{name} has shape {tuple(array.shape)}, the model takes "
+                f"(N, {', '.join(map(str, shape))})"
+            )
+        # one float64 reduction: NaN or inf anywhere makes it non-finite
+        if not np.isfinite(np.add.reduce(array, axis=None, dtype=np.float64)):
+            raise SteerfuseError(f"{name} holds NaN or infinite values")
+        return array
+
+    def feed(self, depth: np.ndarray, events: np.ndarray) -> dict[str, np.ndarray]:
+        """The checked onnxruntime feed of normalised (N, 2, H, W) and (N, C, H, W) inputs."""
+        depth = self._check_tensor("depth", depth, self._depth_shape)
+        events = self._check_tensor("events", events, self._events_shape)
+        if depth.shape[0] != events.shape[0]:
+            raise SteerfuseError(
+                f"depth holds {depth.shape[0]} samples but events {events.shape[0]}"
+            )
+        return {INPUT_DEPTH: depth, INPUT_EVENTS: events}
+
+    def infer(self, depth: np.ndarray, events: np.ndarray) -> np.ndarray:
+        """Steering in degrees (N,) for normalised inputs (N, 2, H, W) and (N, C, H, W)."""
+        return self.session.run(self._output, self.feed(depth, events))[0]
+
+    # -- preprocessing ----------------------------------------------------------------------
+    def depth_map(self, ranges: Any) -> np.ndarray:
+        """The stored (uint8 proximity) depth map of one scan; NaN/inf ranges mean no return."""
+        r = np.asarray(ranges)
+        beams = self.preprocessing.beams
+        if r.ndim != 1 or len(r) != beams:
+            raise SteerfuseError(
+                f"a scan has {r.size} ranges in shape {r.shape}, the model's LaserScan layout "
+                f"{beams} beams"
+            )
+        if not np.issubdtype(r.dtype, np.floating):
+            raise SteerfuseError(f"scan ranges must be floating point (metres), got {r.dtype}")
+        if self.preprocessing.view == "bev":
+            return bev_image(r, self._scan, self._dspec)
+        return depth_image(r, self._scan, self._camera, self._dspec)
+
+    def event_frame(
+        self,
+        x: Any,
+        y: Any,
+        polarity: Any,
+        t_ns: Any,
+        t_start_ns: int,
+        t_end_ns: int,
+    ) -> np.ndarray:
+        """The stored event frame of the events with t_start_ns <= t < t_end_ns.
+
+        Events outside the window or off the sensor are ignored, as extraction does.
+        """
+        x, y, polarity, t_ns = (np.asarray(a) for a in (x, y, polarity, t_ns))
+        n = len(t_ns)
+        if not (x.ndim == y.ndim == polarity.ndim == t_ns.ndim == 1) or not (
+            len(x) == len(y) == len(polarity) == n
+        ):
+            raise SteerfuseError(
+                f"event arrays must be 1-D of one length (x {x.shape}, y {y.shape}, "
+                f"polarity {polarity.shape}, t {t_ns.shape})"
+            )
+        for name, a in (("x", x), ("y", y), ("t", t_ns)):
+            if n and not np.issubdtype(a.dtype, np.integer):
+                raise SteerfuseError(f"event {name} must be integers, got {a.dtype}")
+        if n and (int(x.min()) < 0 or int(y.min()) < 0):
+            raise SteerfuseError("event x and y must not be negative")
+        if polarity.dtype == np.bool_:
+            polarity = polarity.view(np.uint8)
+        elif n and not np.issubdtype(polarity.dtype, np.integer):
+            raise SteerfuseError(f"event polarity must be 0/1 or bool, got {polarity.dtype}")
+        elif n and (int(polarity.min()) < 0 or int(polarity.max()) > 1):
+            raise SteerfuseError("event polarity must be 0 or 1")
+        if int(t_end_ns) <= int(t_start_ns):
+            raise SteerfuseError(
+                f"the event window must end after it starts ({t_start_ns} .. {t_end_ns} ns)"
+            )
+        if self._acc is None:
+            self._acc = EventAccumulator(self._spec, int(t_start_ns), int(t_end_ns))
+        else:
+            self._acc.reset(int(t_start_ns), int(t_end_ns))
+        if n:
+            self._acc.add(x, y, polarity.astype(np.uint8, copy=False), t_ns.astype(np.int64))
+        return self._acc.frame()[0]
+
+    def model_inputs(
+        self, depth_prev: np.ndarray, depth_curr: np.ndarray, frame: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Stored depth maps of scans k, k+1 and the stored frame -> normalised batch of one."""
+        depth = depth_to_float(np.stack([depth_prev, depth_curr]))
+        depth, events = normalise_pair(depth, frame_to_float(frame, self._spec), self._stats)
+        return depth[None], events[None]
+
+    def predict(
+        self,
+        ranges_prev: Any,
+        ranges_curr: Any,
+        x: Any,
+        y: Any,
+        polarity: Any,
+        t_ns: Any,
+        t_start_ns: int,
+        t_end_ns: int,
+    ) -> float:
+        """Steering (degrees, positive = left) at scan k+1 from scans k, k+1 and the raw events
+        between their stamps (t_start_ns = stamp of scan k, t_end_ns = stamp of scan k+1)."""
+        frame = self.event_frame(x, y, polarity, t_ns, t_start_ns, t_end_ns)
+        depth, events = self.model_inputs(
+            self.depth_map(ranges_prev), self.depth_map(ranges_curr), frame
+        )
+        return float(self.infer(depth, events)[0])

@@ -1,0 +1,238 @@
+"""MLflow: the one place where runs are opened, named and tagged, and what every run records.
+
+One run per Table I row per pipeline execution, in an experiment named after the pipeline
+(`tracking.experiment`). `steerfuse train` opens the run and records its id beside the
+checkpoint; `steerfuse evaluate` re-opens that same run to add the test metrics and plots,
+and an interrupted training resumed later continues its run.
+
+The tracking URI is `MLFLOW_TRACKING_URI` when set, else `tracking.uri` (default
+`sqlite:///mlflow.db`, a relative sqlite path taken from the repository root).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import os
+import subprocess
+import time
+from collections.abc import Iterator, Mapping
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+from steerfuse.config import Params, TrackingParams
+
+URI_ENV = "MLFLOW_TRACKING_URI"
+PACKAGES = ("steerfuse", "torch", "torchvision", "lightning", "torchmetrics", "numpy", "mlflow")
+_SQLITE = "sqlite:///"
+# MLflow's own tag names, so that its UI shows them in their usual places
+_TAG_COMMIT = "mlflow.source.git.commit"
+_TAG_RUN_NAME = "mlflow.runName"
+
+
+def tracking_uri(cfg: TrackingParams, root: str | Path = ".") -> str:
+    """`MLFLOW_TRACKING_URI`, else `cfg.uri` with a relative sqlite path anchored at `root`."""
+    uri = os.environ.get(URI_ENV) or cfg.uri
+    if uri.startswith(_SQLITE):
+        db = uri[len(_SQLITE) :]
+        if db and not db.startswith("/") and db != ":memory:":
+            uri = _SQLITE + str((Path(root) / db).resolve())
+    return uri
+
+
+def git_state(root: str | Path = ".") -> tuple[str, bool]:
+    """(commit, dirty) of the checkout holding `root`; ("unknown", False) outside git."""
+    try:
+        commit = subprocess.run(
+            ["git", "-C", str(root), "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            check=True,
+            timeout=30,
+        ).stdout.strip()
+        status = subprocess.run(
+            ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            check=True,
+            timeout=30,
+        ).stdout
+    except (OSError, subprocess.SubprocessError):
+        return "unknown", False
+    return commit or "unknown", bool(status.strip())
+
+
+def package_versions() -> dict[str, str]:
+    versions = {}
+    for name in PACKAGES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = "absent"
+    return versions
+
+
+def flatten(prefix: str, value: Any) -> dict[str, str]:
+    """Nested dataclasses / mappings → {"a.b.c": "value"} (MLflow params are flat strings)."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        value = {f.name: getattr(value, f.name) for f in dataclasses.fields(value)}
+    if isinstance(value, Mapping):
+        out: dict[str, str] = {}
+        for key, item in value.items():
+            out.update(flatten(f"{prefix}.{key}" if prefix else str(key), item))
+        return out
+    if isinstance(value, list | tuple):
+        value = ",".join(str(v) for v in value)
+    return {prefix: str(value)}
+
+
+def run_params(
+    params: Params, variant: str, *, dataset_hash: str, root: str | Path = "."
+) -> dict[str, str]:
+    """Everything a run records as parameters: every hyperparameter, the row, the data, the code."""
+    commit, dirty = git_state(root)
+    out = {"variant": variant, "dataset.manifest_sha256": dataset_hash, "git.commit": commit}
+    out["git.dirty"] = str(dirty)
+    for section in ("train", "model", "extract"):
+        out.update(flatten(section, getattr(params, section)))
+    out.update({f"version.{k}": v for k, v in package_versions().items()})
+    return out
+
+
+class TrackedRun:
+    """An open MLflow run (thin wrapper over MlflowClient, so nothing relies on global state)."""
+
+    def __init__(self, client: Any, run_id: str, experiment: str, uri: str) -> None:
+        self.client = client
+        self.run_id = run_id
+        self.experiment = experiment
+        self.uri = uri
+
+    def log_params(self, values: Mapping[str, Any]) -> None:
+        """Log parameters not logged yet (MLflow parameters cannot change once set)."""
+        from mlflow.entities import Param
+
+        have = self.client.get_run(self.run_id).data.params
+        new = [Param(k, str(v)) for k, v in values.items() if k not in have]
+        for i in range(0, len(new), 100):  # MLflow accepts at most 100 params per batch
+            self.client.log_batch(self.run_id, params=new[i : i + 100])
+
+    def log_metrics(self, values: Mapping[str, float], step: int | None = None) -> None:
+        from mlflow.entities import Metric
+
+        now = int(time.time() * 1000)
+        metrics = [
+            Metric(k, float(v), now, step if step is not None else 0) for k, v in values.items()
+        ]
+        for i in range(0, len(metrics), 1000):
+            self.client.log_batch(self.run_id, metrics=metrics[i : i + 1000])
+
+    def set_tags(self, tags: Mapping[str, Any]) -> None:
+        for k, v in tags.items():
+            self.client.set_tag(self.run_id, k, str(v))
+
+    def log_artifact(self, path: str | Path, artifact_path: str | None = None) -> None:
+        self.client.log_artifact(self.run_id, str(path), artifact_path)
+
+
+def artifact_location(uri: str) -> str | None:
+    """Artifacts of a local sqlite store go to `mlruns/` beside the database file (MLflow's
+    default would be relative to whatever folder the command runs in); a server decides."""
+    db = uri[len(_SQLITE) :] if uri.startswith(_SQLITE) else ""
+    if db.startswith("/"):
+        return (Path(db).parent / "mlruns").as_uri()
+    return None
+
+
+def _experiment_id(client: Any, name: str, location: str | None) -> str:
+    experiment = client.get_experiment_by_name(name)
+    if experiment is not None:
+        if experiment.lifecycle_stage == "deleted":
+            client.restore_experiment(experiment.experiment_id)
+        return experiment.experiment_id
+    try:
+        return client.create_experiment(name, artifact_location=location)
+    except Exception:  # created concurrently by another process
+        experiment = client.get_experiment_by_name(name)
+        if experiment is None:
+            raise
+        return experiment.experiment_id
+
+
+@contextlib.contextmanager
+def open_run(
+    params: Params,
+    variant: str,
+    *,
+    stage: str,
+    run_id: str | None = None,
+    root: str | Path = ".",
+) -> Iterator[TrackedRun | None]:
+    """Open (or, given `run_id`, re-open) the run of `variant`; None when tracking is disabled.
+
+    The run ends FINISHED on success, FAILED on an error and KILLED on an interrupt.
+    """
+    cfg = params.tracking
+    if not cfg.enabled:
+        yield None
+        return
+    from mlflow import MlflowClient
+    from mlflow.exceptions import MlflowException
+
+    uri = tracking_uri(cfg, root)
+    client = MlflowClient(tracking_uri=uri)
+    run = None
+    if run_id:
+        try:
+            run = client.get_run(run_id)
+            if run.info.lifecycle_stage == "deleted":
+                run = None
+        except MlflowException:
+            run = None
+    commit, _ = git_state(root)
+    if run is None:
+        run = client.create_run(
+            _experiment_id(client, cfg.experiment, artifact_location(uri)),
+            run_name=variant,
+            tags={
+                "steerfuse.variant": variant,
+                "steerfuse.pipeline": cfg.experiment,
+                _TAG_COMMIT: commit,
+            },
+        )
+    else:
+        client.update_run(run.info.run_id, status="RUNNING")
+    tracked = TrackedRun(client, run.info.run_id, cfg.experiment, uri)
+    tracked.set_tags({f"steerfuse.stage.{stage}": time.strftime("%Y-%m-%dT%H:%M:%S")})
+    status = "FINISHED"
+    try:
+        yield tracked
+    except (KeyboardInterrupt, SystemExit):  # Lightning turns Ctrl-C into sys.exit(1)
+        status = "KILLED"
+        raise
+    except BaseException:
+        status = "FAILED"
+        raise
+    finally:
+        client.set_terminated(tracked.run_id, status=status)
+
+
+def epoch_logger(run: TrackedRun):
+    """A Lightning callback that logs each epoch's train/val losses, metrics and lr (step = epoch)."""
+    from lightning.pytorch.callbacks import Callback
+    from lightning.pytorch.utilities import rank_zero_only
+
+    class EpochMetricsToMlflow(Callback):
+        @rank_zero_only
+        def on_train_epoch_end(self, trainer, pl_module) -> None:
+            values = {
+                k: float(v)
+                for k, v in trainer.callback_metrics.items()
+                if k.startswith(("train/", "val/")) and v.numel() == 1
+            }
+            if trainer.optimizers:
+                values["lr"] = float(trainer.optimizers[0].param_groups[0]["lr"])
+            run.log_metrics(values, step=trainer.current_epoch)
+
+    return EpochMetricsToMlflow()

@@ -1,0 +1,290 @@
+"""`steerfuse train --variant NAME`: train one Table I row, resumably, tracked in MLflow."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import shutil
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import lightning.pytorch as pl
+import torch
+from lightning.pytorch.callbacks import Callback, ModelCheckpoint
+from lightning.pytorch.plugins.io import TorchCheckpointIO
+
+from steerfuse import tracking
+from steerfuse.atomic import atomic_path, write_text_atomic
+from steerfuse.config import Params
+from steerfuse.errors import SteerfuseError
+from steerfuse.preprocess.normalise import NormStats
+from steerfuse.training.data import PairsDataModule, dataset_stats, open_split
+from steerfuse.training.module import SteeringModule
+from steerfuse.training.progress import EpochHistory, progress_callbacks, quiet_warnings
+from steerfuse.training.state import (
+    MODEL_FILE,
+    NORMALISATION_FILE,
+    SUMMARY_FILE,
+    ResumeState,
+    file_sha256,
+    fingerprint,
+    model_dir,
+)
+
+MANIFEST = "manifest.json"
+_DETERMINISTIC = {"on": True, "warn": "warn", "off": False}
+
+
+@dataclass(frozen=True)
+class DatasetInfo:
+    path: Path
+    manifest_sha256: str
+
+
+def dataset_info(params: Params, root: str | Path = ".") -> DatasetInfo:
+    path = Path(root) / params.paths.dataset
+    manifest = path / MANIFEST
+    if not manifest.is_file():
+        raise SteerfuseError(
+            "no extracted dataset here (no manifest.json; run `steerfuse extract` first)",
+            file=str(path),
+        )
+    return DatasetInfo(path, file_sha256(manifest))
+
+
+def check_variant(variant: str) -> None:
+    from steerfuse.models import VARIANTS
+
+    if variant not in VARIANTS:
+        raise SteerfuseError(f"unknown variant {variant!r} (known: {', '.join(VARIANTS)})")
+
+
+def env_rank(devices: int) -> int:
+    """This process's global rank before Lightning knows it (DDP children re-run the command)."""
+    if "RANK" in os.environ:
+        return int(os.environ["RANK"])
+    node = int(os.environ.get("NODE_RANK", os.environ.get("GROUP_RANK", 0)))
+    return node * devices + int(os.environ.get("LOCAL_RANK", 0))
+
+
+class RngState(Callback):
+    """Saves the global torch RNG (dropout) in full checkpoints, so a resumed run continues
+    exactly where the interrupted one stopped."""
+
+    def state_dict(self) -> dict[str, Any]:
+        state = {"cpu": torch.get_rng_state()}
+        if torch.cuda.is_available() and torch.cuda.is_initialized():
+            state["cuda"] = torch.cuda.get_rng_state_all()
+        return state
+
+    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
+        torch.set_rng_state(state_dict["cpu"])
+        if "cuda" in state_dict and torch.cuda.is_available():
+            with contextlib.suppress(RuntimeError, ValueError):
+                torch.cuda.set_rng_state_all(state_dict["cuda"])
+
+
+class StreamingCheckpointIO(TorchCheckpointIO):
+    """Checkpoints written straight to a temporary file, then renamed over the target.
+
+    Lightning's default is atomic too but serialises the whole checkpoint into memory first:
+    for RAMNet (491M parameters) the full training state is ~6 GB, held twice at the peak.
+    """
+
+    def save_checkpoint(
+        self, checkpoint: dict[str, Any], path: Any, storage_options: Any | None = None
+    ) -> None:
+        target = Path(path)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        tmp = target.with_name(f".{target.name}.partial")
+        try:
+            torch.save(checkpoint, tmp)
+            os.replace(tmp, target)
+        finally:
+            tmp.unlink(missing_ok=True)
+
+
+@dataclass(frozen=True)
+class TrainSummary:
+    out_dir: Path
+    summary: dict[str, Any]
+
+
+def _sizes(variant: str, params: Params, depth_shape, event_shape) -> dict[str, int]:
+    from steerfuse.models import count
+
+    here = count(
+        variant,
+        params.model,
+        height=depth_shape[-2],
+        width=depth_shape[-1],
+        depth_channels=depth_shape[0],
+        event_channels=event_shape[0],
+    )
+    paper = count(
+        variant, params.model, depth_channels=depth_shape[0], event_channels=event_shape[0]
+    )
+    return {"params": here.params, "flops": here.flops, "flops_346x260": paper.flops}
+
+
+def _stats(dataset: Any, params: Params, resume: ResumeState) -> NormStats:
+    saved = resume.dir / NORMALISATION_FILE
+    if saved.is_file():
+        return NormStats.from_dict(json.loads(saved.read_text()))
+    norm = params.train.normalisation
+    try:
+        return dataset_stats(dataset, norm.stats_pairs, norm.event_log_channels)
+    except ValueError as exc:
+        raise SteerfuseError(
+            f"train.normalisation: {exc}", file=str(params.paths.dataset)
+        ) from None
+
+
+def _trainer(params: Params, resume: ResumeState, callbacks: list[Callback], bar: bool):
+    cfg = params.train
+    return pl.Trainer(
+        max_epochs=cfg.epochs,
+        accelerator=cfg.compute.accelerator,
+        devices=cfg.compute.devices,
+        num_nodes=cfg.compute.nodes,
+        strategy=cfg.compute.strategy,
+        precision=cfg.compute.precision,
+        deterministic=_DETERMINISTIC[cfg.deterministic],
+        logger=False,
+        callbacks=callbacks,
+        enable_progress_bar=bar,
+        enable_model_summary=False,
+        num_sanity_val_steps=0,
+        use_distributed_sampler=False,
+        default_root_dir=str(resume.dir),
+        log_every_n_steps=1,
+        plugins=[StreamingCheckpointIO()],
+    )
+
+
+def train_variant(
+    params: Params,
+    variant: str,
+    *,
+    root: str | Path = ".",
+    callbacks: Sequence[Callback] = (),
+) -> TrainSummary | None:
+    """Train `variant` on the dataset at `paths.dataset`; resumes matching work in progress.
+
+    Returns the summary on the global-zero process (None on the other DDP ranks).
+    """
+    check_variant(variant)
+    root = Path(root)
+    cfg = params.train
+    data = dataset_info(params, root)
+    rank = env_rank(cfg.compute.devices)
+    if cfg.compute.threads:
+        torch.set_num_threads(cfg.compute.threads)
+    quiet_warnings()
+    pl.seed_everything(cfg.seed, workers=True, verbose=False)
+
+    resume = ResumeState(params, variant, fingerprint(params, variant, data.manifest_sha256), root)
+    if rank == 0:
+        resume.prepare()
+    train_split = open_split(data.path, "train")
+    val_split = open_split(data.path, "val")
+    if len(train_split) == 0 or len(val_split) == 0:
+        raise SteerfuseError(
+            f"the dataset needs training and validation pairs (train {len(train_split)}, "
+            f"val {len(val_split)})",
+            file=str(data.path),
+        )
+    first = train_split[0]
+    depth_shape, event_shape = tuple(first["depth"].shape), tuple(first["events"].shape)
+    stats = _stats(train_split, params, resume)
+    if stats.event_channels != event_shape[0]:
+        raise SteerfuseError(
+            f"normalisation has {stats.event_channels} event channels, the dataset "
+            f"{event_shape[0]}",
+            file=str(data.path),
+        )
+    if rank == 0:
+        write_text_atomic(
+            resume.dir / NORMALISATION_FILE, json.dumps(stats.to_dict(), indent=2) + "\n"
+        )
+
+    module = SteeringModule.create(variant, params.model, cfg, stats, depth_channels=depth_shape[0])
+    datamodule = PairsDataModule(data.path, cfg, stats)
+    history = EpochHistory()
+    bar, shown = progress_callbacks(cfg.progress, variant, history)
+    best = ModelCheckpoint(
+        dirpath=resume.dir,
+        filename="best",
+        monitor="val/rmse",
+        mode="min",
+        save_top_k=1,
+        save_weights_only=True,
+        enable_version_counter=False,
+    )
+    # monitor None + top 1 = the latest full state (weights, optimiser, loops) every epoch
+    last = ModelCheckpoint(
+        dirpath=resume.dir, filename="last", save_top_k=1, enable_version_counter=False
+    )
+    everything: list[Callback] = [*shown, RngState(), best, last, *callbacks]
+
+    last_ckpt = resume.resumable()
+    sizes = _sizes(variant, params, depth_shape, event_shape) if rank == 0 else {}
+    started = time.perf_counter()
+    run_ctx = (
+        tracking.open_run(params, variant, stage="train", run_id=resume.run_id, root=root)
+        if rank == 0
+        else contextlib.nullcontext(None)
+    )
+    with run_ctx as run:
+        if run is not None:
+            resume.save_run_id(run.run_id)
+            run.log_params(
+                tracking.run_params(params, variant, dataset_hash=data.manifest_sha256, root=root)
+            )
+            run.log_params({"input.depth": depth_shape, "input.events": event_shape})
+            run.log_metrics({f"size.{k}": v for k, v in sizes.items()})
+            everything.append(tracking.epoch_logger(run))
+        if last_ckpt is not None and rank == 0:
+            print(f"[{variant}] resuming from {last_ckpt}", flush=True)
+        trainer = _trainer(params, resume, everything, bar)
+        trainer.fit(module, datamodule=datamodule, ckpt_path=str(last_ckpt) if last_ckpt else None)
+        if not trainer.is_global_zero:
+            return None
+        if not resume.best.is_file():
+            raise SteerfuseError(f"training {variant} produced no checkpoint", file=str(resume.dir))
+        records = history.records
+        best_epoch = min(records, key=lambda r: r.get("val/rmse", float("inf")))["epoch"]
+        summary = {
+            "variant": variant,
+            "epochs": cfg.epochs,
+            "best_epoch": best_epoch,
+            "best_val_rmse": float(best.best_model_score),
+            "train_pairs": len(datamodule.split("train")),
+            "val_pairs": len(val_split),
+            "input": {"depth": list(depth_shape), "events": list(event_shape)},
+            **sizes,
+            "epoch_seconds": [r["seconds"] for r in records],
+            "history": records,
+            "seconds_this_process": round(time.perf_counter() - started, 3),
+            "dataset_manifest_sha256": data.manifest_sha256,
+            "fingerprint": resume.key,
+            "mlflow_run_id": run.run_id if run is not None else None,
+        }
+        out = model_dir(params, variant, root)
+        with atomic_path(out) as tmp:
+            tmp.mkdir()
+            shutil.copyfile(resume.best, tmp / MODEL_FILE)
+            (tmp / NORMALISATION_FILE).write_text(json.dumps(stats.to_dict(), indent=2) + "\n")
+            (tmp / SUMMARY_FILE).write_text(json.dumps(summary, indent=2) + "\n")
+        if run is not None:
+            run.log_metrics({"best.val_rmse": summary["best_val_rmse"], "best.epoch": best_epoch})
+            run.log_artifact(out / SUMMARY_FILE)
+            run.log_artifact(out / NORMALISATION_FILE)
+            if params.tracking.log_checkpoint:
+                run.log_artifact(out / MODEL_FILE, "checkpoint")
+    resume.clear()
+    return TrainSummary(out, summary)

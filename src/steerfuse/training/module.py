@@ -1,0 +1,141 @@
+"""One LightningModule for every Table I row: loss, augmentation, metrics, optimiser."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import lightning.pytorch as pl
+import torch
+from torch import Tensor
+
+from steerfuse.config import ModelParams, TrainParams
+from steerfuse.config.loader import from_mapping
+from steerfuse.preprocess.normalise import NormStats
+from steerfuse.training.augment import random_flip
+from steerfuse.training.batchnorm import recalibrate_batchnorm
+from steerfuse.training.losses import steering_loss
+from steerfuse.training.metrics import steering_metrics
+
+
+class SteeringModule(pl.LightningModule):
+    """Trains `steerfuse.models.build_network(variant, ...)` on normalised pairs.
+
+    Hyperparameters are stored as plain dicts (dataclasses flattened), so a checkpoint is
+    self-describing: it rebuilds its network and carries the normalisation it was trained with.
+    """
+
+    def __init__(
+        self,
+        variant: str,
+        model: dict[str, Any],
+        train: dict[str, Any],
+        normalisation: dict[str, Any],
+        depth_channels: int = 2,
+        event_channels: int = 3,
+    ) -> None:
+        super().__init__()
+        self.save_hyperparameters(logger=False)
+        from steerfuse.models import build_network
+
+        self.variant = variant
+        self.model_params = from_mapping(ModelParams, model)
+        self.train_params = from_mapping(TrainParams, train)
+        self.norm_stats = NormStats.from_dict(normalisation)
+        self.network = build_network(
+            variant,
+            self.model_params,
+            depth_channels=depth_channels,
+            event_channels=event_channels,
+        )
+        self.val_metrics = steering_metrics("val/")
+        self._flip_generator = torch.Generator()
+
+    @classmethod
+    def create(
+        cls,
+        variant: str,
+        model: ModelParams,
+        train: TrainParams,
+        stats: NormStats,
+        *,
+        depth_channels: int = 2,
+    ) -> SteeringModule:
+        return cls(
+            variant,
+            dataclasses.asdict(model),
+            dataclasses.asdict(train),
+            stats.to_dict(),
+            depth_channels=depth_channels,
+            event_channels=stats.event_channels,
+        )
+
+    def forward(self, depth: Tensor, events: Tensor) -> Tensor:
+        return self.network(depth, events).prediction
+
+    # --- training -------------------------------------------------------------------------
+    def on_train_epoch_start(self) -> None:
+        # flips depend on (seed, epoch, rank) only, so a resumed run flips the same samples
+        seed = (self.train_params.seed * 1_000_003 + self.current_epoch) * 1009 + self.global_rank
+        self._flip_generator.manual_seed(seed)
+
+    def _step(self, batch: dict[str, Any], *, augment: bool):
+        depth, events, target = batch["depth"], batch["events"], batch["steering"]
+        if augment and self.train_params.flip_p > 0:
+            depth, events, target = random_flip(
+                depth, events, target, self.train_params.flip_p, self._flip_generator
+            )
+        out = self.network(depth, events)
+        terms = steering_loss(
+            out.prediction, target, out.f_D, out.f_E, out.f_S, self.train_params.kl_weight
+        )
+        return out.prediction, target, terms
+
+    def training_step(self, batch: dict[str, Any], batch_idx: int) -> Tensor:
+        _, _, terms = self._step(batch, augment=True)
+        n = batch["depth"].shape[0]
+        log = {"train/loss": terms.total, "train/mse": terms.mse}
+        if terms.kl is not None:
+            log["train/kl"] = terms.kl
+        self.log_dict(log, on_step=False, on_epoch=True, batch_size=n, sync_dist=True)
+        return terms.total
+
+    def on_validation_start(self) -> None:
+        if self.trainer.state.fn != "fit":
+            return
+        datamodule = getattr(self.trainer, "datamodule", None)
+        loader = datamodule.calibration_loader() if datamodule is not None else None
+        if loader is not None:
+            recalibrate_batchnorm(
+                self.network,
+                ((b["depth"].to(self.device), b["events"].to(self.device)) for b in loader),
+            )
+
+    def validation_step(self, batch: dict[str, Any], batch_idx: int) -> None:
+        prediction, target, terms = self._step(batch, augment=False)
+        n = batch["depth"].shape[0]
+        self.log("val/loss", terms.total, on_epoch=True, batch_size=n, sync_dist=True)
+        self.val_metrics.update(prediction, target)
+
+    def on_validation_epoch_end(self) -> None:
+        self.log_dict(self.val_metrics.compute())
+        self.val_metrics.reset()
+
+    def predict_step(self, batch: dict[str, Any], batch_idx: int) -> dict[str, Any]:
+        return {
+            "prediction": self(batch["depth"], batch["events"]).float().cpu(),
+            "steering": batch["steering"].float().cpu(),
+            "t_ns": batch["t_ns"].cpu(),
+            "sequence": list(batch["sequence"]),
+        }
+
+    def configure_optimizers(self):
+        opt = self.train_params.optimiser
+        optimiser = torch.optim.AdamW(self.parameters(), lr=opt.lr, weight_decay=opt.weight_decay)
+        scheduler = torch.optim.lr_scheduler.CosineAnnealingWarmRestarts(
+            optimiser, T_0=opt.t0_epochs, T_mult=opt.t_mult, eta_min=opt.eta_min
+        )
+        return {
+            "optimizer": optimiser,
+            "lr_scheduler": {"scheduler": scheduler, "interval": "epoch"},
+        }

@@ -1,0 +1,109 @@
+"""`steerfuse bench runtime`: the JSON contract, the figures file, MLflow; bad input."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from steerfuse.cli import main
+
+# builds on the shared trained-and-exported workspace (about a minute, once per session)
+pytestmark = pytest.mark.slow
+
+KEYS = (
+    "fps",
+    "latency_ms_p50",
+    "latency_ms_p99",
+    "end_to_end_fps",
+    "target_fps",
+    "pass",
+    "torch_eager_fps",
+)
+
+
+def test_json_figures_beside_pytorch_eager_written_and_logged(
+    workspace, tmp_path: Path, capsys
+) -> None:
+    out = tmp_path / "metrics" / "bench" / "ours.json"
+    args = [
+        "bench",
+        "runtime",
+        "--model",
+        str(workspace.onnx),
+        "--params",
+        str(workspace.params_file),
+    ]
+    assert main([*args, "--root", str(workspace.root), "--json", "--out", str(out)]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert json.loads(out.read_text()) == res
+    for key in KEYS:
+        assert key in res, key
+    assert res["target_fps"] == 260.0 and res["repetitions"] == 5 and res["threads"] == 1
+    assert res["pass"] is (res["end_to_end_fps"] >= 260.0)
+    assert res["model_pass"] is (res["fps"] >= 260.0)
+    assert 0 < res["latency_ms_p50"] <= res["latency_ms_p99"]
+    assert res["end_to_end_fps"] < res["fps"] * 1.5  # preprocessing can only add time (noise aside)
+    assert res["torch_eager_fps"] > 0 and res["torch_eager_model"].startswith("checkpoint")
+    assert res["ort_vs_torch_eager"] == pytest.approx(res["fps"] / res["torch_eager_fps"])
+    assert 0 <= res["runner_overhead_ratio"] < 1
+    from mlflow import MlflowClient
+
+    run = MlflowClient(tracking_uri=workspace.mlflow_uri).get_run(res["mlflow_run_id"])
+    assert run.data.metrics["bench.fps"] == pytest.approx(res["fps"])
+    summary = json.loads((workspace.model_dir / "train.json").read_text())
+    assert res["mlflow_run_id"] == summary["mlflow_run_id"]
+
+
+def test_text_output_and_the_int8_model(workspace, capsys) -> None:
+    args = [
+        "bench",
+        "runtime",
+        "--model",
+        str(workspace.int8),
+        "--params",
+        str(workspace.params_file),
+    ]
+    assert main([*args, "--no-torch", "--no-mlflow", "--repetitions", "2", "--warmup", "0"]) == 0
+    text = capsys.readouterr().out
+    assert (
+        "onnxruntime" in text
+        and "end to end" in text
+        and "target       260 FPS end to end:" in text
+    )
+
+
+@pytest.mark.parametrize(
+    ("extra", "fragment"),
+    [
+        (["--repetitions", "0"], "--repetitions >= 1"),
+        (["--threads", "-2"], "must be >= 0"),
+    ],
+)
+def test_bad_flags_are_one_line_errors(workspace, capsys, extra: list[str], fragment: str) -> None:
+    args = [
+        "bench",
+        "runtime",
+        "--model",
+        str(workspace.onnx),
+        "--params",
+        str(workspace.params_file),
+    ]
+    assert main([*args, *extra]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and err.startswith("steerfuse bench: error: ") and fragment in err
+
+
+def test_a_file_that_is_not_onnx_writes_nothing(workspace, tmp_path: Path, capsys) -> None:
+    bad = tmp_path / "model.onnx"
+    bad.write_bytes(b"\x08\x07garbage")
+    out = tmp_path / "bench.json"
+    params = ["--params", str(workspace.params_file)]
+    for model in (bad, tmp_path / "absent.onnx"):
+        assert main(["bench", "runtime", "--model", str(model), "--out", str(out), *params]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.startswith("steerfuse bench: error: ") and "Traceback" not in err
+        assert err.count("\n") == 0
+        assert "not a loadable ONNX model" in err or "no such model file" in err
+    assert not out.exists()

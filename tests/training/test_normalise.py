@@ -1,0 +1,83 @@
+"""The numpy normalisation shared with the car: formula, zeros, statistics, round trip."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from steerfuse.preprocess.normalise import (
+    NormStats,
+    estimate_stats,
+    normalise_depth,
+    normalise_events,
+    normalise_pair,
+)
+
+
+def _pairs(n: int, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        depth = rng.uniform(0.2, 1.0, (2, 6, 8)).astype(np.float32)
+        depth[rng.random((2, 6, 8)) < 0.6] = 0.0  # most pixels: no return
+        events = np.stack(
+            [rng.poisson(2.0, (6, 8)), rng.poisson(5.0, (6, 8)), rng.random((6, 8))]
+        ).astype(np.float32)
+        out.append((depth, events))
+    return out
+
+
+def test_estimate_stats_matches_numpy_over_all_pairs() -> None:
+    pairs = _pairs(5)
+    stats = estimate_stats(pairs, (0, 1))
+    depth = np.concatenate([d.ravel() for d, _ in pairs]).astype(np.float64)
+    hits = depth[depth > 0]
+    assert stats.depth_mean == pytest.approx(hits.mean(), rel=1e-9)
+    assert stats.depth_std == pytest.approx(hits.std(), rel=1e-9)
+    ev = np.concatenate([e.reshape(3, -1) for _, e in pairs], axis=1).astype(np.float64)
+    ev[:2] = np.log1p(ev[:2])
+    # log1p is taken in float32, like the frames the network sees
+    assert stats.event_mean == pytest.approx(tuple(ev.mean(axis=1)), rel=1e-6)
+    assert stats.event_std == pytest.approx(tuple(ev.std(axis=1)), rel=1e-6)
+
+
+def test_normalisation_formula_keeps_depth_zeros_at_zero() -> None:
+    stats = NormStats(0.5, 0.25, (1.0, 2.0, 0.5), (0.5, 1.0, 0.25), (0, 1))
+    depth = np.array([[[0.0, 0.5, 1.0]], [[0.75, 0.0, 0.25]]], np.float32)
+    assert normalise_depth(depth, stats).tolist() == [[[0.0, 0.0, 2.0]], [[1.0, 0.0, -1.0]]]
+    events = np.array([[[0.0, 3.0]], [[1.0, 7.0]], [[0.5, 1.0]]], np.float32)
+    got = normalise_events(events, stats)
+    want = np.array(
+        [
+            [[(0 - 1) / 0.5, (np.log1p(3) - 1) / 0.5]],
+            [[(np.log1p(1) - 2) / 1.0, (np.log1p(7) - 2) / 1.0]],
+            [[0.0, 2.0]],  # not a count channel: no log
+        ]
+    )
+    np.testing.assert_allclose(got, want, rtol=1e-6)
+    assert got.dtype == np.float32 and events[0, 0, 1] == 3.0  # input untouched
+
+
+def test_batched_equals_per_sample_and_stats_round_trip() -> None:
+    pairs = _pairs(4, seed=2)
+    stats = NormStats.from_dict(json.loads(json.dumps(estimate_stats(pairs).to_dict())))
+    assert stats == estimate_stats(pairs)
+    depth = np.stack([d for d, _ in pairs])
+    events = np.stack([e for _, e in pairs])
+    bd, be = normalise_pair(depth, events, stats)
+    for i, (d, e) in enumerate(pairs):
+        sd, se = normalise_pair(d, e, stats)
+        np.testing.assert_array_equal(bd[i], sd)
+        np.testing.assert_array_equal(be[i], se)
+
+
+def test_bad_inputs_are_refused() -> None:
+    stats = estimate_stats(_pairs(1))
+    with pytest.raises(ValueError, match="expected"):
+        normalise_events(np.zeros((2, 4, 4), np.float32), stats)
+    with pytest.raises(ValueError, match="log_channels"):
+        estimate_stats(_pairs(1), (5,))
+    with pytest.raises(ValueError, match="no pairs"):
+        estimate_stats([], (0,))
