@@ -18,17 +18,26 @@ def _sensor(**kw) -> EventSensor:
     return EventSensor(W, H, p, np.random.default_rng(0))
 
 
-def _frame(intensity: float, eps: float) -> np.ndarray:
-    return np.full((H, W), np.log(eps + intensity), dtype=np.float32)
+def _code(intensity) -> np.ndarray:
+    """The renderer's uint16 code of a linear intensity in [0, 1]."""
+    return np.round(np.asarray(intensity) * 65535).astype(np.uint16)
+
+
+def _frame(intensity: float) -> np.ndarray:
+    return np.full((H, W), _code(intensity), dtype=np.uint16)
+
+
+def _log(sensor: EventSensor, intensity: float) -> float:
+    """The log intensity the pixel sees for that intensity: log(eps + code / 65535)."""
+    return float(np.log(sensor.params.log_eps + _code(intensity) / 65535.0))
 
 
 @pytest.mark.parametrize(("i0", "i1"), [(0.1, 0.5), (0.6, 0.05)])
 def test_brightness_step_gives_delta_log_over_c_events_per_pixel(i0, i1):
     sensor = _sensor()
-    eps = sensor.params.log_eps
-    sensor.reset(_frame(i0, eps), 0.0)
-    ev = sensor.step(_frame(i1, eps), 0.01)
-    delta = np.log(eps + i1) - np.log(eps + i0)
+    sensor.reset(_frame(i0), 0.0)
+    ev = sensor.step(_frame(i1), 0.01)
+    delta = _log(sensor, i1) - _log(sensor, i0)
     c = sensor.c_on if delta > 0 else sensor.c_off
     expect = np.floor(np.abs(delta) / c.astype(np.float64)).astype(int)
     counts = np.bincount(ev["y"].astype(int) * W + ev["x"], minlength=W * H)
@@ -43,24 +52,23 @@ def test_brightness_step_gives_delta_log_over_c_events_per_pixel(i0, i1):
     k = np.arange(1, len(times) + 1)
     assert np.allclose(times, np.floor(k * c[px] / abs(delta) * 10_000), atol=1)
     # a second identical frame changes nothing
-    assert len(sensor.step(_frame(i1, eps), 0.02)) == 0
+    assert len(sensor.step(_frame(i1), 0.02)) == 0
 
 
 def test_reference_keeps_the_remainder():
     sensor = _sensor(threshold_sigma=0.0)
     eps = sensor.params.log_eps
     base = np.log(eps + 0.2)
-    sensor.reset(np.full((H, W), base, np.float32), 0.0)
-    assert len(sensor.step(np.full((H, W), base + 0.15, np.float32), 0.01)) == 0  # below C
-    ev = sensor.step(np.full((H, W), base + 0.25, np.float32), 0.02)  # 0.25 in total: one event
+    sensor.reset(_frame(0.2), 0.0)
+    assert len(sensor.step(_frame(np.exp(base + 0.15) - eps), 0.01)) == 0  # below C
+    ev = sensor.step(_frame(np.exp(base + 0.25) - eps), 0.02)  # 0.25 in total: one event
     assert len(ev) == W * H
 
 
 def test_refractory_period_drops_fast_repeats():
     sensor = _sensor(threshold_sigma=0.0, refractory_s=0.004)
-    eps = sensor.params.log_eps
-    sensor.reset(_frame(0.01, eps), 0.0)
-    ev = sensor.step(_frame(0.5, eps), 0.01)  # ~19 thresholds in 10 ms: crossings every 0.5 ms
+    sensor.reset(_frame(0.01), 0.0)
+    ev = sensor.step(_frame(0.5), 0.01)  # ~19 thresholds in 10 ms: crossings every 0.5 ms
     counts = np.bincount(ev["y"].astype(int) * W + ev["x"], minlength=W * H)
     assert np.all(counts == 3)  # at 0, 4 and 8 ms
     one = ev[(ev["x"] == 0) & (ev["y"] == 0)]["t_us"]
@@ -99,7 +107,7 @@ def test_rows_sensed_together_equal_rows_sensed_apart():
     """Rows keep their own clocks: one call over rows last stepped at different times gives
     the events of one call per row group."""
     rng = np.random.default_rng(4)
-    frames = [np.log(0.001 + rng.uniform(0.05, 0.9, (H, W))).astype(np.float32) for _ in range(3)]
+    frames = [_code(rng.uniform(0.05, 0.9, (H, W))) for _ in range(3)]
     results, finals = [], []
     for together in (True, False):
         sensor = _sensor(refractory_s=0.001)
@@ -129,8 +137,7 @@ def test_rows_sensed_together_equal_rows_sensed_apart():
 
 def test_a_held_band_emits_nothing_and_interpolates_from_the_hold():
     sensor = _sensor()
-    eps = sensor.params.log_eps
-    sensor.reset(_frame(0.2, eps), 0.0)
+    sensor.reset(_frame(0.2), 0.0)
     sensor.hold(0.008, slice(0, H))  # the same image until 8 ms
-    ev = sensor.step(_frame(0.6, eps), 0.01, noise=False)
+    ev = sensor.step(_frame(0.6), 0.01, noise=False)
     assert len(ev) > 0 and ev["t_us"].min() >= 8000  # crossings only after the hold

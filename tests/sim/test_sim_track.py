@@ -77,7 +77,7 @@ def test_random_tracks_are_seeded_race_tracks():
     c = build_track("random", WORLD, np.random.default_rng(8))
     assert np.array_equal(a.points, b.points) and np.array_equal(a.walls.a, b.walls.a)
     assert a.points.shape != c.points.shape or not np.allclose(a.points, c.points)
-    r_lo, _r_hi = WORLD.random_corner_radius_m
+    r_lo = WORLD.random_corner_radius_m[0]
     radii, counter = [], 0
     for seed in range(8):
         k = build_track("random", WORLD, np.random.default_rng(seed)).curvature

@@ -1,12 +1,18 @@
 """The DAVIS pixel: events from log-intensity changes (ESIM / v2e contrast-threshold model).
 
-Each pixel keeps a reference log intensity. Between two renders its log intensity is
-taken to move linearly; every time it crosses reference ± C (C per pixel and polarity,
+The pixel sees linear intensity (the renderer's uint16 codes) and responds to its log,
+L = log(eps + I). Each pixel keeps a reference log intensity. Between two renders its log
+intensity is taken to move linearly; every time it crosses reference ± C (C per pixel and polarity,
 fixed-pattern mismatch) an event is emitted at the interpolated crossing time and the
 reference moves by ±C, so a change of k thresholds gives k events. Within the refractory
 period after an emitted event, crossings still move the reference but emit nothing.
 Background activity is independent Poisson noise per pixel. Timestamps are whole
 microseconds (the DAVIS clock); events come out sorted by time, then pixel.
+
+Finding the pixels that fire is the per-pixel work of every render, so it is done on the
+intensity codes: the levels ref + C_on and ref - C_off are kept as intensity codes (one
+code on the safe side), and only the pixels past them are converted to log intensity and
+tested exactly.
 """
 
 from __future__ import annotations
@@ -76,39 +82,57 @@ class EventSensor:
             rng.normal(params.contrast_threshold_off, params.threshold_sigma, self.n), lo
         )
         self.c_on, self.c_off = on.astype(np.float32), off.astype(np.float32)
-        self._neg_c_off = -self.c_off
-        self.ref: np.ndarray | None = None
-        self.prev: np.ndarray | None = None
+        self.lut = log_lut(params.log_eps)
+        self._eps32 = np.float32(params.log_eps)
+        self.ref: np.ndarray | None = None  # float32 reference log intensity per pixel
+        self.prev: np.ndarray | None = None  # uint16 intensity code of each pixel's last frame
         self.t_row = np.zeros(height)  # time of each row's last frame (rows advance on their own)
         self.last_event = np.full(self.n, -np.inf)
 
-    def reset(self, log_frame: np.ndarray, t: float) -> None:
+    def reset(self, frame: np.ndarray, t: float) -> None:
         """Start with every pixel's reference at the current intensity (no initial burst)."""
-        self.ref = log_frame.ravel().astype(np.float32)
-        self.prev = self.ref.copy()
+        self.prev = np.ascontiguousarray(frame, dtype=np.uint16).ravel().copy()
+        self.ref = self.lut[self.prev]
+        self._up = self._code_at_or_above(self.ref + self.c_on)
+        self._lo = self._code_at_or_below(self.ref - self.c_off)
         self.t_row = np.full(self.height, float(t))
+
+    def _code_at_or_above(self, level: np.ndarray) -> np.ndarray:
+        """An intensity code at or below the first one whose log reaches `level`: a pixel
+        below it cannot fire ON (one code of margin covers the rounding of exp)."""
+        x = np.exp(level)
+        x -= self._eps32
+        x *= np.float32(65535.0)
+        return np.clip(np.floor(x) - 1, 0, 65535).astype(np.uint16)
+
+    def _code_at_or_below(self, level: np.ndarray) -> np.ndarray:
+        """An intensity code at or above the last one whose log stays at or below `level`."""
+        x = np.exp(level)
+        x -= self._eps32
+        x *= np.float32(65535.0)
+        return np.clip(np.ceil(x) + 1, 0, 65535).astype(np.uint16)
 
     def step(
         self,
-        log_frame: np.ndarray,
+        frame: np.ndarray,
         t: float,
         rows: slice | None = None,
         *,
         noise: bool = True,
         sort: bool = True,
     ) -> np.ndarray:
-        """Events in (t_prev, t] of the pixels in `rows` (default all), whose log intensity at t is `log_frame`.
+        """Events in (t_prev, t] of the pixels in `rows` (default all), whose intensity at t is `frame` (uint16).
 
         Rows advance independently (each keeps the time of its last frame); pixels never interact.
         With `noise=False` only scene events (draw the background activity with `noise()`);
         with `sort=False` the events are not yet in time order.
         """
         if self.ref is None:
-            self.reset(log_frame, t)
+            self.reset(frame, t)
             return empty_events()
         a, b = (0, self.height) if rows is None else (rows.start, rows.stop)
         t_rows = self.t_row[a:b].copy()
-        parts = [self.scene_events(log_frame, t, slice(a, b))]
+        parts = [self.scene_events(frame, t, slice(a, b))]
         if noise:
             for t0 in np.unique(t_rows):  # rows that last stepped together
                 (sel,) = np.nonzero(t_rows == t0)
@@ -116,11 +140,12 @@ class EventSensor:
                     parts.append(self._noise_raw(t0, t, r0 * self.width, r1 * self.width))
         return self.pack(*concat_raw(parts), sort=sort)
 
-    def scene_events(self, log_frame: np.ndarray, t: float, rows: slice) -> RawEvents:
-        """Scene events (raw, unsorted) of the pixels in `rows` since each row's last frame."""
+    def scene_events(self, frame: np.ndarray, t: float, rows: slice) -> RawEvents:
+        """Scene events (raw, unsorted) of the pixels in `rows` since each row's last frame;
+        `frame` is their uint16 intensity at t."""
         a, b = rows.start, rows.stop
         sl = slice(a * self.width, b * self.width)
-        cur = log_frame.ravel().astype(np.float32, copy=False)
+        cur = np.ascontiguousarray(frame, dtype=np.uint16).ravel()
         t_rows = self.t_row[a:b]
         t0 = float(t_rows[0])
         if t_rows.min() == t_rows.max():
@@ -163,11 +188,10 @@ class EventSensor:
         return out
 
     def _scene_events(self, cur: np.ndarray, t0, dt, sl: slice) -> RawEvents:
-        """Events of the pixels in `sl` between t0 and t0 + dt (scalars, or arrays per row)."""
-        ref = self.ref[sl]
-        diff = cur - ref
-        hit = diff >= self.c_on[sl]
-        hit |= diff <= self._neg_c_off[sl]
+        """Events of the pixels in `sl` (codes `cur`) between t0 and t0 + dt (scalars, or
+        arrays per row)."""
+        hit = cur >= self._up[sl]
+        hit |= cur <= self._lo[sl]
         idx = np.flatnonzero(hit)
         if len(idx) == 0 or np.min(dt) <= 0:
             return empty_raw()
@@ -176,14 +200,16 @@ class EventSensor:
             row = idx // self.width
             t0, dt = t0[row], dt[row]
         # float32 while in fractions of the interval (<= max_render_interval_s); seconds in float64
-        d = diff[idx]
+        r0 = self.ref[pix]
+        lc = self.lut[cur[idx]]
+        d = lc - r0
         on = d > 0
-        c = np.where(on, self.c_on[pix], self.c_off[pix])
+        c_on, c_off = self.c_on[pix], self.c_off[pix]
+        c = np.where(on, c_on, c_off)
         n = (np.abs(d) / c).astype(np.int64)  # crossings (|d| >= c > 0: truncation is floor)
         step = np.copysign(c, d)  # the reference moves by +-C per crossing
-        lp = self.prev[pix]
-        r0 = ref[idx]
-        change = cur[idx] - lp  # over the interval, linear in time
+        lp = self.lut[self.prev[pix]]
+        change = lc - lp  # over the interval, linear in time
         den = np.maximum(np.abs(change), np.float32(1e-12))  # 0 only from rounding
         # crossing k (1..n) happens at level r0 + k*step: t_k = t_first + (k-1) * spacing
         spacing = (c / den).astype(np.float64)
@@ -192,7 +218,10 @@ class EventSensor:
         t_first = ((r0 + step - lp) / den).astype(np.float64)
         t_first *= dt
         t_first += t0
-        ref[idx] = r0 + n * step  # a view into the float32 reference of all pixels
+        ref = r0 + n * step
+        self.ref[pix] = ref
+        self._up[pix] = self._code_at_or_above(ref + c_on)
+        self._lo[pix] = self._code_at_or_below(ref - c_off)
         # refractory period: first crossing allowed after the last event, then every m-th
         refr = self.params.refractory_s
         wait = np.maximum(self.last_event[pix] + refr - t_first, 0.0)  # -inf: never fired

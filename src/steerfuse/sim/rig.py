@@ -76,11 +76,10 @@ class CameraRig:
         self,
         renderer: Renderer,
         sensor: EventSensor,
-        lut: np.ndarray,
         band_ids: Sequence[int],
         params: RendererParams,
     ) -> None:
-        self.renderer, self.sensor, self.lut, self.params = renderer, sensor, lut, params
+        self.renderer, self.sensor, self.params = renderer, sensor, params
         self.ids = list(band_ids)
         self.pos = {i: k for k, i in enumerate(self.ids)}  # band index -> position here
         self.bands = [renderer.bands[k] for k in band_ids]
@@ -136,8 +135,8 @@ class CameraRig:
                 else:
                     view = full = full or renderer.view(*pose)
                 group = renderer.group(first, last)
-                log = np.take(self.lut, renderer.render_band(view, group))
-                chunks.append(sensor.scene_events(log, t, group.rows))
+                image = renderer.render_band(view, group)
+                chunks.append(sensor.scene_events(image, t, group.rows))
                 flows = renderer.band_flows(view, speed, yaw_rate)
                 for k in members:
                     flow = flows[bands[k].index]

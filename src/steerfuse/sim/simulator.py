@@ -16,7 +16,7 @@ import numpy as np
 from steerfuse.config import Params
 from steerfuse.sim.camera import Renderer, make_lens
 from steerfuse.sim.controller import Route
-from steerfuse.sim.events import EventSensor, concat_raw, empty_events, log_lut
+from steerfuse.sim.events import EventSensor, concat_raw, empty_events
 from steerfuse.sim.lidar import Lidar
 from steerfuse.sim.rig import CameraRig, RemoteRig, Trajectory
 from steerfuse.sim.track import Track, build_track
@@ -95,7 +95,6 @@ class Simulator:
             sim.renderer,
             np.random.default_rng(seeds[1]),
         )
-        self._lut = log_lut(sim.events.log_eps)
         self.width, self.height = cam.width, cam.height
         self.dt = 1.0 / sim.controller.rate_hz
         self.substeps = max(1, round(self.dt / sim.vehicle.physics_dt_s))
@@ -144,16 +143,15 @@ class Simulator:
         self._next_scan = 0
         view = self.renderer.view(p0[0], p0[1], yaw)
         bands = self.renderer.bands
-        logs = [np.take(self._lut, self.renderer.render_band(view, b)) for b in bands]
-        self.sensor.reset(np.vstack(logs), 0.0)
+        self.sensor.reset(np.vstack([self.renderer.render_band(view, b) for b in bands]), 0.0)
         self.close()
         remote_ids = sorted(set(sim.renderer.worker_bands))
         local_ids = [k for k in range(len(bands)) if k not in remote_ids]
-        self._local = CameraRig(self.renderer, self.sensor, self._lut, local_ids, sim.renderer)
+        self._local = CameraRig(self.renderer, self.sensor, local_ids, sim.renderer)
         first = (0.0, *self._state_row())
         self._local.start(first)
         if remote_ids:
-            rig = CameraRig(self.renderer, self.sensor, self._lut, remote_ids, sim.renderer)
+            rig = CameraRig(self.renderer, self.sensor, remote_ids, sim.renderer)
             rig.start(first)
             self._remote = RemoteRig(rig)
         self._t_camera = 0.0
