@@ -3,25 +3,14 @@
 from __future__ import annotations
 
 from steerfuse.config.model import ModelParams
+from steerfuse.config.train import TABLE1_ROWS
 from steerfuse.errors import SteerfuseError
 from steerfuse.models.backbones import FEATURE_CHANNELS, Encoder
 from steerfuse.models.fusion import FUSION_BLOCKS, build_block
 from steerfuse.models.network import Decoder, OutputFusion, SteeringNetwork
 
-# Table I order
-ROWS: tuple[str, ...] = (
-    "event",
-    "lidar",
-    "output",
-    "ramnet",
-    "fpn",
-    "efnet",
-    "drfuser",
-    "cmx",
-    "renet",
-    "safusion",
-    "ours",
-)
+# Table I order: one list, kept in config so that reading params never imports torch
+ROWS: tuple[str, ...] = TABLE1_ROWS
 SINGLE_MODALITY_ROWS = ("event", "lidar", "output")
 # what build_network accepts: the rows, plus the component ablation's "no fusion" network
 VARIANTS: tuple[str, ...] = (*ROWS, "concat")
