@@ -266,6 +266,7 @@ train:
     precision: 32-true
     num_workers: 0            # DataLoader workers per process
     threads: 0                # torch intra-op threads (0 = torch's default)
+    flush_denormal: true      # CPU: subnormal floats as zero (slow, and meaningless here)
   progress: auto              # auto | bar | lines (one line per epoch; auto = bar on a TTY)
   deterministic: warn         # on | warn | off
 

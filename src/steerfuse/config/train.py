@@ -70,6 +70,8 @@ class ComputeParams:
     num_workers: int = 0
     # torch intra-op threads per process; 0 leaves torch's default (all cores)
     threads: int = 0
+    # CPU: treat subnormal floats as zero (they are slow to compute with, and meaningless here)
+    flush_denormal: bool = True
 
     def __post_init__(self) -> None:
         if self.devices < 1 or self.nodes < 1:

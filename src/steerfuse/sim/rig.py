@@ -4,7 +4,9 @@ Pixels never interact, so the sensor's row bands can be rendered on their own ad
 schedules (ESIM's "nothing moves more than max_px between renders", per band: the floor
 at the bottom of the image moves several times faster than the hall at the top), and in
 another process: which bands run where is fixed by the parameters, so the output does not
-depend on the machine.
+depend on the machine. Adjacent bands that fall due together are rendered, remapped and
+sensed as one block (each pixel row keeps its own clock), which saves the per-call work
+without changing what any band sees.
 """
 
 from __future__ import annotations
@@ -114,8 +116,8 @@ class CameraRig:
             if not pending:
                 break
             t = min(min(self.t[k] + self.dt[k] for k in pending), t_end)
-            last = t >= t_end - EPS
-            due = [k for k in pending if last or self.t[k] + LATE * self.dt[k] <= t + EPS]
+            at_end = t >= t_end - EPS
+            due = [k for k in pending if at_end or self.t[k] + LATE * self.dt[k] <= t + EPS]
             x, y, yaw, speed, yaw_rate = self.traj.state_at(t)
             pose = (x, y, yaw)
             full = floor = None

@@ -17,7 +17,7 @@ from steerfuse.config import Params
 from steerfuse.errors import SteerfuseError
 from steerfuse.training.checkpoint import load_trained
 from steerfuse.training.data import PairsDataModule
-from steerfuse.training.fit import check_variant, dataset_info
+from steerfuse.training.fit import apply_compute, check_variant, dataset_info
 from steerfuse.training.metrics import METRIC_NAMES, steering_metrics
 from steerfuse.training.plots import plot_predictions
 from steerfuse.training.progress import quiet_warnings, use_bar
@@ -91,8 +91,7 @@ def evaluate_variant(params: Params, variant: str, *, root: str | Path = ".") ->
             f"checkpoint holds variant {trained.module.variant!r}, not {variant!r}",
             file=str(trained.path),
         )
-    if params.train.compute.threads:
-        torch.set_num_threads(params.train.compute.threads)
+    apply_compute(params.train.compute)
     datamodule = PairsDataModule(data.path, params.train, trained.stats)
     results: dict[str, Any] = {"variant": variant}
     pairs: dict[str, int] = {}

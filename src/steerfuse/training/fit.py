@@ -20,6 +20,7 @@ from lightning.pytorch.plugins.io import TorchCheckpointIO
 from steerfuse import tracking
 from steerfuse.atomic import atomic_path, write_text_atomic
 from steerfuse.config import Params
+from steerfuse.config.train import ComputeParams
 from steerfuse.errors import SteerfuseError
 from steerfuse.preprocess.normalise import NormStats
 from steerfuse.training.data import PairsDataModule, dataset_stats, open_split
@@ -61,6 +62,13 @@ def check_variant(variant: str) -> None:
 
     if variant not in VARIANTS:
         raise SteerfuseError(f"unknown variant {variant!r} (known: {', '.join(VARIANTS)})")
+
+
+def apply_compute(compute: ComputeParams) -> None:
+    """Process-wide CPU settings: intra-op threads, subnormal flushing."""
+    if compute.threads:
+        torch.set_num_threads(compute.threads)
+    torch.set_flush_denormal(compute.flush_denormal)
 
 
 def env_rank(devices: int) -> int:
@@ -182,8 +190,7 @@ def train_variant(
     cfg = params.train
     data = dataset_info(params, root)
     rank = env_rank(cfg.compute.devices)
-    if cfg.compute.threads:
-        torch.set_num_threads(cfg.compute.threads)
+    apply_compute(cfg.compute)
     quiet_warnings()
     pl.seed_everything(cfg.seed, workers=True, verbose=False)
 
