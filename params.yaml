@@ -248,7 +248,7 @@ train:
   kl_weight: 0.25             # loss = MSE + kl_weight * (KL_sym(f_S, f_D) + KL_sym(f_S, f_E))
   flip_p: 0.3                 # horizontal flip of depth + events, angle negated
   max_train_pairs: 320        # 0 = all training pairs; else an evenly spaced subset
-  bn_recalibration_pairs: 64  # BN statistics re-estimated with dropout off before validation (0 = off)
+  bn_recalibration_pairs: 0   # >0: BN statistics re-estimated with dropout off before validation
   optimiser:                  # AdamW + CosineAnnealingWarmRestarts, stepped per epoch
     lr: 0.001
     weight_decay: 0.01

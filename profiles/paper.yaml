@@ -1,12 +1,22 @@
 # The paper's setting (Zhou et al., ICRA 2025) for a GPU: the sensor's full 346x260
-# resolution, 200 epochs, batch 64, the Table I recipe unchanged.
+# resolution, 200 epochs, batch 64, every training pair, the Table I recipe unchanged;
+# seven recordings of ~100 s (the paper: 7 bags, 27,452 pairs, 5 for training, 2 for test).
 #
-#   steerfuse train --variant ours --params profiles/paper.yaml      # one row
 #   steerfuse params --params profiles/paper.yaml --out params.yaml   # the whole pipeline:
-#   dvc repro                                                         #   (git checkout params.yaml to go back)
+#   dvc repro                                                         # (git checkout params.yaml to go back)
+#   steerfuse train --variant ours --params profiles/paper.yaml      # or one row by hand
 #
-# Several GPUs: train.compute.devices: N, strategy: ddp (nodes: M on a cluster).
+# Several GPUs: train.compute.devices: N with strategy: ddp (and nodes: M on a cluster).
 extends: ../params.yaml
+
+sequences:
+  - {name: seq01_oval, split: train, seed: 101, duration_s: 100.0, track: oval}
+  - {name: seq02_lshape, split: train, seed: 102, duration_s: 100.0, track: lshape}
+  - {name: seq03_random, split: train, seed: 103, duration_s: 100.0, track: random}
+  - {name: seq04_chicane, split: train, seed: 104, duration_s: 100.0, track: chicane}
+  - {name: seq05_random, split: train, seed: 105, duration_s: 100.0, track: random}
+  - {name: seq06_hall, split: test, seed: 106, duration_s: 100.0, track: hall}
+  - {name: seq07_random, split: test, seed: 107, duration_s: 100.0, track: random}
 
 extract:
   downscale: 1                # 346x260
@@ -16,7 +26,6 @@ train:
   batch_size: 64
   eval_batch_size: 128
   max_train_pairs: 0          # every training pair
-  bn_recalibration_pairs: 512
   normalisation:
     stats_pairs: 1024
   compute:

@@ -47,6 +47,7 @@ COMMANDS: dict[str, tuple[str, str] | dict[str, tuple[str, str]]] = {
             "bench_runtime",
             "batch-1 onnxruntime FPS, latency, end to end, against the target",
         ),
+        "train": ("bench_train", "training-step and evaluation cost per Table I row, projected"),
     },
 }
 

@@ -117,7 +117,8 @@ def _setting(rows: list[dict[str, Any]]) -> str:
     size = f"{depth[-1]}x{depth[-2]}" if len(depth) >= 2 else "?"
     pairs = r["_pairs"] or {}
     return (
-        f"Measured: input {size}, {r['_epochs']} epochs, {pairs.get('train', '?')} training / "
+        f"Measured: input {size}, {r['_epochs']} epoch{'' if r['_epochs'] == 1 else 's'}, "
+        f"{pairs.get('train', '?')} training / "
         f"{pairs.get('val', '?')} validation / {pairs.get('test', '?')} test pairs "
         "(best epoch chosen on validation). Paper: 346x260, 200 epochs, 21,576 / 5,876 pairs."
     )

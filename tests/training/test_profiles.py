@@ -49,6 +49,9 @@ def test_repository_profiles() -> None:
     assert bench.train.compute.accelerator == "cpu"
     assert bench.train.epochs > default.train.epochs
     assert paper.train.optimiser == default.train.optimiser  # the recipe itself is shared
+    assert paper.model == default.model and paper.model.encoder_dropout == 0.75
+    assert bench.model.encoder_dropout == 0.0  # the one documented departure (see the file)
+    assert len(bench.sequences) == len(paper.sequences) == 7
     assert default.train.variants == paper.train.variants == bench.train.variants
     assert len(default.train.variants) == 11
 

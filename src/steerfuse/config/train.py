@@ -94,9 +94,9 @@ class TrainParams:
     # 0 = every training pair; otherwise an evenly spaced subset of that many pairs
     max_train_pairs: int = 320
     # before each validation, BatchNorm statistics re-estimated with dropout off on this many
-    # evenly spaced training pairs (0 = off: the reference's running averages; see
-    # steerfuse/training/batchnorm.py for why)
-    bn_recalibration_pairs: int = 64
+    # evenly spaced training pairs; 0 = off, the reference's running averages (see
+    # steerfuse/training/batchnorm.py for what it fixes and what it costs)
+    bn_recalibration_pairs: int = 0
     optimiser: OptimiserParams = field(default_factory=OptimiserParams)
     normalisation: NormalisationParams = field(default_factory=NormalisationParams)
     compute: ComputeParams = field(default_factory=ComputeParams)

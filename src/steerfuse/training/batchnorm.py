@@ -9,6 +9,12 @@ across samples ~1e-14). This is the dropout/BN "variance shift" (Li et al., CVPR
 remedy, used here, is to recompute the statistics in eval mode with only the BN layers
 collecting. `torch.optim.swa_utils.update_bn` would collect with dropout on, i.e. keep the shift.
 Training itself is unchanged (training-mode BN uses batch statistics).
+
+Off by default (`train.bn_recalibration_pairs: 0`, the reference's behaviour). Measured on
+the simulated data (87x65, short CPU runs): it makes eval-mode predictions depend on the
+input again, but channels whose dropout-free variance is tiny then amplify inputs unlike
+the calibration pairs, and test-bag predictions exploded (RMSE 40-90 deg) where the
+running averages gave a constant prediction (RMSE ~7 deg, EVA 0).
 """
 
 from __future__ import annotations

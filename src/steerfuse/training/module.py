@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Iterable
 from typing import Any
 
 import lightning.pytorch as pl
@@ -11,11 +12,20 @@ from torch import Tensor
 
 from steerfuse.config import ModelParams, TrainParams
 from steerfuse.config.loader import from_mapping
+from steerfuse.config.train import OptimiserParams
 from steerfuse.preprocess.normalise import NormStats
 from steerfuse.training.augment import random_flip
 from steerfuse.training.batchnorm import recalibrate_batchnorm
 from steerfuse.training.losses import steering_loss
 from steerfuse.training.metrics import steering_metrics
+
+
+def make_optimiser(parameters: Iterable[torch.nn.Parameter], opt: OptimiserParams):
+    """AdamW with the fused kernel where it exists: one pass over each tensor (RAMNet's 491M
+    parameters: ~0.7 s a step on 2 CPU cores against ~5.6 s for the per-tensor loop)."""
+    params = [p for p in parameters if p.requires_grad]
+    fused = all(p.dtype == torch.float32 and p.device.type in ("cpu", "cuda") for p in params)
+    return torch.optim.AdamW(params, lr=opt.lr, weight_decay=opt.weight_decay, fused=fused or None)
 
 
 class SteeringModule(pl.LightningModule):
@@ -131,13 +141,7 @@ class SteeringModule(pl.LightningModule):
 
     def configure_optimizers(self):
         opt = self.train_params.optimiser
-        params = [p for p in self.parameters() if p.requires_grad]
-        # the fused kernel: one pass over each tensor (RAMNet's 491M parameters: ~0.7 s a step
-        # on 2 CPU cores against ~5.6 s for the per-tensor loop); same update rule
-        fused = all(p.dtype == torch.float32 and p.device.type in ("cpu", "cuda") for p in params)
-        optimiser = torch.optim.AdamW(
-            params, lr=opt.lr, weight_decay=opt.weight_decay, fused=fused or None
-        )
+        optimiser = make_optimiser(self.parameters(), opt)
         scheduler = torch.optim.lr_scheduler.CosineAnnealingWarmRestarts(
             optimiser, T_0=opt.t0_epochs, T_mult=opt.t_mult, eta_min=opt.eta_min
         )

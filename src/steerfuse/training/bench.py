@@ -1,0 +1,140 @@
+"""`steerfuse bench train`: what one training step and one evaluated pair cost, per row.
+
+Synthetic inputs at the resolution the parameters give; the real network, loss (with the
+KL terms), optimiser and BatchNorm handling. From the per-step and per-pair figures and the
+dataset's split sizes it projects each row's training and evaluation time under the given
+parameters, so a profile can be sized without running it. On a machine shared with other
+work the minimum over the measured steps is the figure least disturbed by the neighbours;
+the median is printed beside it.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+
+from steerfuse.config import Params
+from steerfuse.training.losses import steering_loss
+
+
+@dataclass(frozen=True)
+class RowTiming:
+    variant: str
+    first_step_s: float  # includes one-off kernel selection and allocation
+    step_s_min: float
+    step_s_median: float
+    eval_ms_per_pair: float
+
+
+def input_size(params: Params) -> tuple[int, int]:
+    """(height, width) of the stored frames: the sensor size divided by the downscale (ceil)."""
+    cam, f = params.calibration.camera, params.extract.downscale
+    return -(-cam.height // f), -(-cam.width // f)
+
+
+def time_row(
+    variant: str,
+    params: Params,
+    *,
+    height: int,
+    width: int,
+    steps: int = 5,
+    event_channels: int = 3,
+) -> RowTiming:
+    from steerfuse.models import build_network
+    from steerfuse.training.module import make_optimiser
+
+    torch.manual_seed(0)
+    cfg = params.train
+    network = build_network(variant, params.model, event_channels=event_channels)
+    b = cfg.batch_size
+    depth = torch.randn(b, 2, height, width)
+    events = torch.randn(b, event_channels, height, width)
+    target = torch.randn(b) * 5
+    optimiser = make_optimiser(network.parameters(), cfg.optimiser)
+    network.train()
+    times = []
+    for _ in range(max(steps, 2) + 1):
+        start = time.perf_counter()
+        out = network(depth, events)
+        terms = steering_loss(out.prediction, target, out.f_D, out.f_E, out.f_S, cfg.kl_weight)
+        optimiser.zero_grad()
+        terms.total.backward()
+        optimiser.step()
+        times.append(time.perf_counter() - start)
+    network.eval()
+    n = cfg.eval_batch_size
+    d_eval = torch.randn(n, 2, height, width)
+    e_eval = torch.randn(n, event_channels, height, width)
+    with torch.no_grad():
+        network(d_eval, e_eval)  # warm-up
+        start = time.perf_counter()
+        network(d_eval, e_eval)
+        per_pair = (time.perf_counter() - start) / n
+    steady = times[1:]
+    return RowTiming(
+        variant=variant,
+        first_step_s=round(times[0], 3),
+        step_s_min=round(min(steady), 4),
+        step_s_median=round(statistics.median(steady), 4),
+        eval_ms_per_pair=round(per_pair * 1000, 3),
+    )
+
+
+def project(
+    timing: RowTiming, params: Params, pairs: dict[str, int] | None
+) -> dict[str, float] | None:
+    """Seconds of training (all epochs) and of evaluation for one row, from the minimum step
+    time; None without the split sizes. Process start-up is not included."""
+    if not pairs:
+        return None
+    cfg = params.train
+    train = pairs["train"] if not cfg.max_train_pairs else min(pairs["train"], cfg.max_train_pairs)
+    steps = max(train // cfg.batch_size, 1)
+    eval_s = timing.eval_ms_per_pair / 1000
+    recal = min(cfg.bn_recalibration_pairs, train)
+    epoch = steps * timing.step_s_min + (pairs["val"] + recal) * eval_s
+    return {
+        "steps_per_epoch": steps,
+        "epoch_s": round(epoch, 2),
+        "train_s": round(cfg.epochs * epoch, 2),
+        "evaluate_s": round((pairs["val"] + pairs["test"]) * eval_s, 2),
+    }
+
+
+def split_sizes(params: Params, root: str = ".") -> dict[str, int] | None:
+    """Pairs per split of the dataset at paths.dataset, if it has been extracted."""
+    from pathlib import Path
+
+    manifest = Path(root) / params.paths.dataset / "manifest.json"
+    if not manifest.is_file():
+        return None
+    from steerfuse.training.data import open_split
+
+    return {s: len(open_split(manifest.parent, s)) for s in ("train", "val", "test")}
+
+
+def bench(params: Params, variants: list[str], *, steps: int, root: str = ".") -> dict[str, Any]:
+    height, width = input_size(params)
+    pairs = split_sizes(params, root)
+    rows = []
+    for variant in variants:
+        timing = time_row(variant, params, height=height, width=width, steps=steps)
+        rows.append({**timing.__dict__, "projection": project(timing, params, pairs)})
+    total = None
+    if pairs:
+        total = round(
+            sum(r["projection"]["train_s"] + r["projection"]["evaluate_s"] for r in rows), 1
+        )
+    return {
+        "input": [height, width],
+        "batch_size": params.train.batch_size,
+        "threads": torch.get_num_threads(),
+        "pairs": pairs,
+        "rows": rows,
+        "projected_train_and_evaluate_s": total,
+    }
