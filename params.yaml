@@ -164,7 +164,7 @@ sim:
 
 # --- extract: extraction section
 extract:
-  downscale: 1                # sum counts over NxN blocks (346x260 -> 173x130 at 2; partial last block)
+  downscale: 4                # sum counts over NxN blocks: 346x260 -> 87x65 (partial last block); paper: 1
   workers: 2                  # processes streaming the bags (capped by the CPU count)
   events:
     representation: counts_time   # counts_time (on, off, time surface) | counts | time_bins
