@@ -60,6 +60,7 @@ stages:
         - train.flip_p
         - train.max_train_pairs
         - train.bn_recalibration_pairs
+        - train.bn_momentum
         - train.optimiser
         - train.normalisation
         - train.deterministic

@@ -249,6 +249,7 @@ train:
   flip_p: 0.3                 # horizontal flip of depth + events, angle negated
   max_train_pairs: 320        # 0 = all training pairs; else an evenly spaced subset
   bn_recalibration_pairs: 0   # >0: BN statistics re-estimated with dropout off before validation
+  bn_momentum: 0.1            # BatchNorm running-average momentum (the reference: 0.1)
   optimiser:                  # AdamW + CosineAnnealingWarmRestarts, stepped per epoch
     lr: 0.001
     weight_decay: 0.01

@@ -19,17 +19,30 @@ PARAMS = {
         "camera": {"width": 86, "height": 65, "fx": 56.6, "fy": 56.5, "cx": 43.4, "cy": 33.4}
     },
     "sim": {"controller": {"idle_start_s": 0.2, "idle_end_s": 0.2}},
+    # A well-conditioned little model: without dropout, BatchNorm statistics re-estimated
+    # (after a handful of steps the running averages are still near their initial values and
+    # the output ignores the input), and a test bag on the training bag's track. Far from
+    # its training data a barely trained network amplifies float rounding past any parity
+    # tolerance (outputs of thousands of degrees).
+    "model": {"encoder_dropout": 0.0, "fusion_dropout": 0.0, "decoder_dropout": 0.0},
     "extract": {"cleansing": {"trim_start_s": 0.1, "trim_end_s": 0.1}},
     "train": {
-        "epochs": 1,
-        "batch_size": 8,
+        "epochs": 2,
+        "batch_size": 4,
+        "bn_momentum": 0.5,
         "eval_batch_size": 16,
         "progress": "lines",
         "compute": {"threads": 1},
         "normalisation": {"stats_pairs": 32},
     },
     "tracking": {"experiment": "exporttest", "uri": "sqlite:///mlflow.db"},
-    "export": {"quantization": {"enabled": True, "calibration_pairs": 8}},
+    # The default 1e-4 deg is for trained models; this one, barely trained, is itself only
+    # that accurate in float32 (PyTorch fp32 against fp64: ~1e-4 deg), so the parity test
+    # holds onnxruntime to the model's own float32 error instead (test_export.py).
+    "export": {
+        "parity_tolerance_deg": 1e-3,
+        "quantization": {"enabled": True, "calibration_pairs": 8},
+    },
     "runtime": {"threads": 1, "warmup": 1, "repetitions": 5, "bench_events_per_window": 2000},
 }
 VARIANT = "ours"
@@ -66,7 +79,17 @@ def _build(root: Path) -> Workspace:
     bags.mkdir()
     train_bag, test_bag = bags / "train.bag", bags / "test.bag"
     for bag, seed, seconds in ((train_bag, 1, 2.5), (test_bag, 2, 1.5)):
-        args = ["simulate", "--out", str(bag), "--seed", str(seed), "--duration", str(seconds)]
+        args = [
+            "simulate",
+            "--out",
+            str(bag),
+            "--seed",
+            str(seed),
+            "--duration",
+            str(seconds),
+            "--track",
+            "oval",
+        ]
         assert main([*args, "--params", str(pfile)]) == 0
     dataset = root / "dataset"
     args = ["extract", "--out", str(dataset), "--train", str(train_bag), "--test", str(test_bag)]

@@ -111,11 +111,17 @@ def test_parity_with_the_checkpoint_on_real_pairs_at_batch_1_and_8(workspace) ->
             for i in range(8)
         ]
     )
-    assert np.max(np.abs(batch8 - ref)) < 1e-4
-    assert np.max(np.abs(batch1 - ref)) < 1e-4
+    # the model's own float32 rounding error, measured against float64
+    with torch.inference_mode():
+        exact = net.double()(torch.from_numpy(depth).double(), torch.from_numpy(events).double())
+    fp32_error = float(np.max(np.abs(ref - exact.numpy())))
+    bound = max(4 * fp32_error, 1e-5)
+    assert np.max(np.abs(batch8 - ref)) < bound
+    assert np.max(np.abs(batch1 - ref)) < bound
     report = json.loads(workspace.report.read_text())["parity"]
     assert report["pass"] and report["batch_sizes"] == [1, 8]
-    assert report["batch_1_max_abs_diff_deg"] < 1e-4 and report["batch_8_max_abs_diff_deg"] < 1e-4
+    assert report["tolerance_deg"] == 1e-3
+    assert report["batch_1_max_abs_diff_deg"] < bound and report["batch_8_max_abs_diff_deg"] < bound
     assert report["pairs_from"] == ["test:8"]
 
 
@@ -155,7 +161,7 @@ def test_logged_to_the_rows_mlflow_run_and_registered_as_candidate(workspace) ->
     summary = json.loads((workspace.model_dir / "train.json").read_text())
     assert version.run_id == summary["mlflow_run_id"]
     run = client.get_run(version.run_id)
-    assert run.data.metrics["export.parity_max_abs_diff_deg"] < 1e-4
+    assert run.data.metrics["export.parity_max_abs_diff_deg"] < 1e-3
     artifacts = {a.path for a in client.list_artifacts(version.run_id, "export")}
     assert {"export/ours.json", "export/ours.int8.onnx"} <= artifacts
     mlflow.set_tracking_uri(workspace.mlflow_uri)

@@ -52,6 +52,7 @@ def test_repository_profiles() -> None:
     assert paper.model == default.model and paper.model.encoder_dropout == 0.75
     assert bench.model.encoder_dropout == 0.0  # the one documented departure (see the file)
     assert len(bench.sequences) == len(paper.sequences) == 7
+    assert default.export.parity_tolerance_deg == 1e-4  # the ONNX parity bound
     assert default.train.variants == paper.train.variants == bench.train.variants
     assert len(default.train.variants) == 11
 

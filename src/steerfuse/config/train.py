@@ -97,6 +97,10 @@ class TrainParams:
     # evenly spaced training pairs; 0 = off, the reference's running averages (see
     # steerfuse/training/batchnorm.py for what it fixes and what it costs)
     bn_recalibration_pairs: int = 0
+    # BatchNorm running-average momentum (PyTorch's; 0.1 = the reference). Short CPU runs
+    # need more: after k steps the statistics still hold 0.9^k of their initial values,
+    # which squash deep features whose true variance is ~1e-4 (eval output = a constant)
+    bn_momentum: float = 0.1
     optimiser: OptimiserParams = field(default_factory=OptimiserParams)
     normalisation: NormalisationParams = field(default_factory=NormalisationParams)
     compute: ComputeParams = field(default_factory=ComputeParams)
@@ -115,6 +119,8 @@ class TrainParams:
             raise ValueError("kl_weight must not be negative")
         if self.max_train_pairs < 0 or self.bn_recalibration_pairs < 0:
             raise ValueError("max_train_pairs and bn_recalibration_pairs must not be negative")
+        if not 0.0 < self.bn_momentum <= 1.0:
+            raise ValueError(f"bn_momentum must be in (0, 1], got {self.bn_momentum}")
         if not self.variants:
             raise ValueError("variants must list at least one row")
         if len(set(self.variants)) != len(self.variants):

@@ -53,3 +53,10 @@ def recalibrate_batchnorm(network: nn.Module, batches: Iterable[tuple[Tensor, Te
             m.momentum = momentum
         network.train(was_training)
     return used
+
+
+def set_batchnorm_momentum(network: nn.Module, momentum: float) -> None:
+    """Every BN layer's running-average momentum (`train.bn_momentum`)."""
+    for m in network.modules():
+        if isinstance(m, _BatchNorm):
+            m.momentum = momentum

@@ -15,7 +15,7 @@ from steerfuse.config.loader import from_mapping
 from steerfuse.config.train import OptimiserParams
 from steerfuse.preprocess.normalise import NormStats
 from steerfuse.training.augment import random_flip
-from steerfuse.training.batchnorm import recalibrate_batchnorm
+from steerfuse.training.batchnorm import recalibrate_batchnorm, set_batchnorm_momentum
 from steerfuse.training.losses import steering_loss
 from steerfuse.training.metrics import steering_metrics
 
@@ -58,6 +58,7 @@ class SteeringModule(pl.LightningModule):
             depth_channels=depth_channels,
             event_channels=event_channels,
         )
+        set_batchnorm_momentum(self.network, self.train_params.bn_momentum)
         self.val_metrics = steering_metrics("val/")
         self._flip_generator = torch.Generator()
 
