@@ -18,9 +18,10 @@ from steerfuse.errors import SteerfuseError
 # name -> (module under steerfuse.commands, one-line help); a dict value nests subcommands.
 COMMANDS: dict[str, tuple[str, str] | dict[str, tuple[str, str]]] = {
     "models": ("models", "parameter counts and FLOPs of every Table I row beside the paper's"),
-    "train": ("train", "train one Table I row (resumes interrupted training)"),
+    "train": ("train", "train one Table I row or study run (resumes interrupted training)"),
     "evaluate": ("evaluate", "validation/test metrics and test predictions of a trained row"),
-    "report": ("report", "Table I report (markdown, CSV, PNG) beside the paper's numbers"),
+    "robustness": ("robustness", "a trained row on the test bags under calibration error, dropout"),
+    "report": ("report", "Table I or a study's report (markdown, CSV, PNG) beside the paper"),
     "params": ("params", "print the resolved parameters (a profile applied) as YAML"),
     "extract": ("extract", "bags -> the paired dataset (depth maps, event frames, steering)"),
     "inspect": ("inspect", "summary of a dataset's manifest, or the topics of a bag"),

@@ -88,11 +88,18 @@ def flatten(prefix: str, value: Any) -> dict[str, str]:
 
 
 def run_params(
-    params: Params, variant: str, *, dataset_hash: str, root: str | Path = "."
+    params: Params,
+    variant: str,
+    *,
+    dataset_hash: str,
+    root: str | Path = ".",
+    name: str | None = None,
 ) -> dict[str, str]:
     """Everything a run records as parameters: every hyperparameter, the row, the data, the code."""
     commit, dirty = git_state(root)
     out = {"variant": variant, "dataset.manifest_sha256": dataset_hash, "git.commit": commit}
+    if name and name != variant:
+        out["study.run"] = name
     out["git.dirty"] = str(dirty)
     for section in ("train", "model", "extract"):
         out.update(flatten(section, getattr(params, section)))
@@ -168,8 +175,10 @@ def open_run(
     stage: str,
     run_id: str | None = None,
     root: str | Path = ".",
+    name: str | None = None,
 ) -> Iterator[TrackedRun | None]:
-    """Open (or, given `run_id`, re-open) the run of `variant`; None when tracking is disabled.
+    """Open (or, given `run_id`, re-open) the run of `variant` (named `name`, default the
+    variant); None when tracking is disabled.
 
     The run ends FINISHED on success, FAILED on an error and KILLED on an interrupt.
     """
@@ -194,9 +203,10 @@ def open_run(
     if run is None:
         run = client.create_run(
             _experiment_id(client, cfg.experiment, artifact_location(uri)),
-            run_name=variant,
+            run_name=name or variant,
             tags={
                 "steerfuse.variant": variant,
+                "steerfuse.run": name or variant,
                 "steerfuse.pipeline": cfg.experiment,
                 _TAG_COMMIT: commit,
             },

@@ -1,27 +1,23 @@
-"""`steerfuse evaluate --variant NAME`: validation and test metrics, test predictions."""
+"""`steerfuse evaluate --variant NAME | --run NAME`: validation and test metrics, predictions."""
 
 from __future__ import annotations
 
 import argparse
 
-from steerfuse.commands._common import add_params_argument, add_root_argument
+from steerfuse.commands._common import add_target_arguments, resolve_target
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--variant", required=True, metavar="NAME", help="row to evaluate")
-    add_params_argument(parser)
-    add_root_argument(parser)
+    add_target_arguments(parser, "evaluate")
 
 
 def run(args: argparse.Namespace) -> int:
-    from steerfuse.config import load_params
-
-    params = load_params(args.params)
+    params, variant, name = resolve_target(args)
     from steerfuse.training.evaluate import evaluate_variant
 
-    result = evaluate_variant(params, args.variant, root=args.root)
+    result = evaluate_variant(params, variant, root=args.root, name=name)
     for split in ("val", "test"):
         m = result[split]
         shown = "  ".join(f"{k} {v:.4g}" if v is not None else f"{k} n/a" for k, v in m.items())
-        print(f"[{args.variant}] {split}: {shown}", flush=True)
+        print(f"[{name}] {split}: {shown}", flush=True)
     return 0

@@ -1,4 +1,5 @@
-"""`steerfuse report`: Table I (markdown, CSV, PNG) from every row's metrics, beside the paper."""
+"""`steerfuse report`: Table I, or the parameter file's study (ablation, robustness), as
+markdown, CSV and PNG beside the paper's figures."""
 
 from __future__ import annotations
 
@@ -14,10 +15,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from steerfuse.config import load_params
-    from steerfuse.report import write_table1
 
     params = load_params(args.params)
-    written = write_table1(params, root=args.root)
+    if params.study.kind == "table1":
+        from steerfuse.report import write_table1
+
+        written = write_table1(params, root=args.root)
+    else:
+        from steerfuse.report_studies import write_study_report
+
+        written = write_study_report(params, root=args.root)
     for path in written:
         print(path)
     return 0

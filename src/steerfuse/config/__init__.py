@@ -16,6 +16,7 @@ from steerfuse.config.overlay import read_params_mapping
 from steerfuse.config.robustness import RobustnessParams
 from steerfuse.config.runtime import ExportParams, QuantizationParams, RuntimeParams
 from steerfuse.config.sim import SimParams
+from steerfuse.config.study import StudyParams, StudyRun, apply_run
 from steerfuse.config.train import TrackingParams, TrainParams
 
 DEFAULT_PARAMS = Path("params.yaml")
@@ -47,17 +48,24 @@ class Params:
     export: ExportParams = field(default_factory=ExportParams)
     runtime: RuntimeParams = field(default_factory=RuntimeParams)
     robustness: RobustnessParams = field(default_factory=RobustnessParams)
+    study: StudyParams = field(default_factory=StudyParams)
 
 
-def load_params(path: str | Path = DEFAULT_PARAMS, *, missing_ok: bool = False) -> Params:
+def load_params(
+    path: str | Path = DEFAULT_PARAMS, *, missing_ok: bool = False, run: str | None = None
+) -> Params:
     """Read and validate a parameter file; with `missing_ok`, an absent file gives the defaults.
 
-    A profile that `extends` another file is applied on top of it (see config/overlay.py).
+    A profile that `extends` another file is applied on top of it (see config/overlay.py);
+    `run` applies that study run's settings (see config/study.py).
     """
     path = Path(path)
     if missing_ok and not path.exists():
         return Params()
-    return from_mapping(Params, read_params_mapping(path), source=str(path))
+    mapping = read_params_mapping(path)
+    if run is not None:
+        mapping = apply_run(mapping, run, str(path))
+    return from_mapping(Params, mapping, source=str(path))
 
 
 __all__ = [
@@ -75,6 +83,8 @@ __all__ = [
     "RuntimeParams",
     "Sequence",
     "SimParams",
+    "StudyParams",
+    "StudyRun",
     "Topics",
     "TrackingParams",
     "TrainParams",

@@ -79,13 +79,19 @@ def prediction_rows(prediction, truth, t_ns, sequences) -> list[dict[str, Any]]:
     return rows
 
 
-def evaluate_variant(params: Params, variant: str, *, root: str | Path = ".") -> dict[str, Any]:
-    """Write `metrics/NAME.json` and `plots/NAME/test_predictions.{csv,png}`; returns the metrics."""
+def evaluate_variant(
+    params: Params, variant: str, *, root: str | Path = ".", name: str | None = None
+) -> dict[str, Any]:
+    """Write `metrics/NAME.json` and `plots/NAME/test_predictions.{csv,png}`; returns the metrics.
+
+    NAME is `name` (a study's run, see `train_variant`), else the variant.
+    """
     check_variant(variant)
+    name = name or variant
     root = Path(root)
     quiet_warnings()
     data = dataset_info(params, root)
-    trained = load_trained(model_dir(params, variant, root))
+    trained = load_trained(model_dir(params, name, root))
     if trained.module.variant != variant:
         raise SteerfuseError(
             f"checkpoint holds variant {trained.module.variant!r}, not {variant!r}",
@@ -93,7 +99,7 @@ def evaluate_variant(params: Params, variant: str, *, root: str | Path = ".") ->
         )
     apply_compute(params.train.compute)
     datamodule = PairsDataModule(data.path, params.train, trained.stats)
-    results: dict[str, Any] = {"variant": variant}
+    results: dict[str, Any] = {"variant": variant, "name": name}
     pairs: dict[str, int] = {}
     rows: list[dict[str, Any]] = []
     for split in SPLITS:
@@ -123,20 +129,23 @@ def evaluate_variant(params: Params, variant: str, *, root: str | Path = ".") ->
         }
     )
 
-    metrics_file = root / params.paths.metrics / f"{variant}.json"
-    plots_dir = root / params.paths.plots / variant
+    metrics_file = root / params.paths.metrics / f"{name}.json"
+    plots_dir = root / params.paths.plots / name
     with atomic_path(plots_dir) as tmp:
         tmp.mkdir()
         with open(tmp / PREDICTIONS_CSV, "w", newline="") as fh:
             writer = csv.DictWriter(fh, fieldnames=CSV_FIELDS)
             writer.writeheader()
             writer.writerows(rows)
-        plot_predictions(rows, tmp / PREDICTIONS_PNG, title=f"{variant}: test split")
+        plot_predictions(rows, tmp / PREDICTIONS_PNG, title=f"{name}: test split")
     with atomic_path(metrics_file) as tmp:
         tmp.write_text(json.dumps(results, indent=2) + "\n")
 
     run_id = s.get("mlflow_run_id")
-    with tracking.open_run(params, variant, stage="evaluate", run_id=run_id, root=root) as run:
+    opened = tracking.open_run(
+        params, variant, stage="evaluate", run_id=run_id, root=root, name=name
+    )
+    with opened as run:
         if run is not None:
             flat = {
                 f"{split}.{k}": v

@@ -180,12 +180,16 @@ def train_variant(
     *,
     root: str | Path = ".",
     callbacks: Sequence[Callback] = (),
+    name: str | None = None,
 ) -> TrainSummary | None:
     """Train `variant` on the dataset at `paths.dataset`; resumes matching work in progress.
 
-    Returns the summary on the global-zero process (None on the other DDP ranks).
+    `name` (default: the variant) names the model folder and the MLflow run: a study trains
+    one row several times with other settings (`r16`, ...). Returns the summary on the
+    global-zero process (None on the other DDP ranks).
     """
     check_variant(variant)
+    name = name or variant
     root = Path(root)
     cfg = params.train
     data = dataset_info(params, root)
@@ -194,7 +198,7 @@ def train_variant(
     quiet_warnings()
     pl.seed_everything(cfg.seed, workers=True, verbose=False)
 
-    resume = ResumeState(params, variant, fingerprint(params, variant, data.manifest_sha256), root)
+    resume = ResumeState(params, name, fingerprint(params, variant, data.manifest_sha256), root)
     if rank == 0:
         resume.prepare()
     train_split = open_split(data.path, "train")
@@ -222,7 +226,7 @@ def train_variant(
     module = SteeringModule.create(variant, params.model, cfg, stats, depth_channels=depth_shape[0])
     datamodule = PairsDataModule(data.path, cfg, stats)
     history = EpochHistory()
-    bar, shown = progress_callbacks(cfg.progress, variant, history)
+    bar, shown = progress_callbacks(cfg.progress, name, history)
     best = ModelCheckpoint(
         dirpath=resume.dir,
         filename="best",
@@ -242,7 +246,9 @@ def train_variant(
     sizes = _sizes(variant, params, depth_shape, event_shape) if rank == 0 else {}
     started = time.perf_counter()
     run_ctx = (
-        tracking.open_run(params, variant, stage="train", run_id=resume.run_id, root=root)
+        tracking.open_run(
+            params, variant, stage="train", run_id=resume.run_id, root=root, name=name
+        )
         if rank == 0
         else contextlib.nullcontext(None)
     )
@@ -250,13 +256,15 @@ def train_variant(
         if run is not None:
             resume.save_run_id(run.run_id)
             run.log_params(
-                tracking.run_params(params, variant, dataset_hash=data.manifest_sha256, root=root)
+                tracking.run_params(
+                    params, variant, dataset_hash=data.manifest_sha256, root=root, name=name
+                )
             )
             run.log_params({"input.depth": depth_shape, "input.events": event_shape})
             run.log_metrics({f"size.{k}": v for k, v in sizes.items()})
             everything.append(tracking.epoch_logger(run))
         if last_ckpt is not None and rank == 0:
-            print(f"[{variant}] resuming from {last_ckpt}", flush=True)
+            print(f"[{name}] resuming from {last_ckpt}", flush=True)
         trainer = _trainer(params, resume, everything, bar)
         trainer.fit(module, datamodule=datamodule, ckpt_path=str(last_ckpt) if last_ckpt else None)
         if not trainer.is_global_zero:
@@ -267,6 +275,7 @@ def train_variant(
         best_epoch = min(records, key=lambda r: r.get("val/rmse", float("inf")))["epoch"]
         summary = {
             "variant": variant,
+            "name": name,
             "epochs": cfg.epochs,
             "best_epoch": best_epoch,
             "best_val_rmse": float(best.best_model_score),
@@ -281,7 +290,7 @@ def train_variant(
             "fingerprint": resume.key,
             "mlflow_run_id": run.run_id if run is not None else None,
         }
-        out = model_dir(params, variant, root)
+        out = model_dir(params, name, root)
         with atomic_path(out) as tmp:
             tmp.mkdir()
             shutil.copyfile(resume.best, tmp / MODEL_FILE)

@@ -1,0 +1,51 @@
+# The component ablation (paper Table III): from a ResNet backbone with plain concatenation
+# and no KL term, to EfficientNet-B0, + the KL term, + the fusion block (= ours). "No fusion"
+# is the `concat` network: the two pooled features concatenated, then a 1x1 conv 2C -> C.
+# steerfuse reads this file on top of the main params.yaml (`extends`); DVC reads the keys
+# written here.
+#
+#   dvc repro pipelines/ablation-components/dvc.yaml      # or: dvc repro -R pipelines
+#   steerfuse train --run effnet_kl --params pipelines/ablation-components/params.yaml
+extends: ../../params.yaml
+
+paths:
+  bags: data/bags
+  dataset: data/dataset
+  models: pipelines/ablation-components/models
+  metrics: pipelines/ablation-components/metrics
+  plots: pipelines/ablation-components/plots
+  reports: reports                           # reports/ablation-components.{md,csv,png}
+
+tracking:
+  experiment: ablation-components
+  log_checkpoint: false
+
+# The study's recipe, shared by its runs (as in pipelines/ablation-latent/params.yaml)
+model:
+  encoder_dropout: 0.0
+  fusion_dropout: 0.0
+  decoder_dropout: 0.0
+train:
+  epochs: 6
+  max_train_pairs: 0
+
+study:
+  kind: components
+  title: "Table III: components (backbone, KL term, fusion block)"
+  runs:
+    resnet:
+      variant: concat
+      label: "ResNet-18, no KL, no fusion"
+      set: {model.backbone: resnet18, train.kl_weight: 0.0}
+    effnet:
+      variant: concat
+      label: "EfficientNet-B0, no KL, no fusion"
+      set: {train.kl_weight: 0.0}
+    effnet_kl:
+      variant: concat
+      label: "+ KL"
+      set: {train.kl_weight: 0.25}
+    effnet_kl_fusion:
+      variant: ours
+      label: "+ fusion block (ours)"
+      set: {train.kl_weight: 0.25}

@@ -1,0 +1,40 @@
+# The latent-rank ablation (paper Table II): `ours` with its fusion block's rank r in
+# {2, 4, 8, 16, 32}, on the main pipeline's dataset. steerfuse reads this file on top of the
+# main params.yaml (`extends`); DVC reads the keys written here (paths, study).
+#
+#   dvc repro pipelines/ablation-latent/dvc.yaml      # or: dvc repro -R pipelines
+#   steerfuse train --run r16 --params pipelines/ablation-latent/params.yaml   # one run
+extends: ../../params.yaml
+
+paths:
+  bags: data/bags
+  dataset: data/dataset                      # the main pipeline's
+  models: pipelines/ablation-latent/models   # models/RUN/
+  metrics: pipelines/ablation-latent/metrics # metrics/RUN.json
+  plots: pipelines/ablation-latent/plots
+  reports: reports                           # reports/ablation-latent.{md,csv,png}
+
+tracking:
+  experiment: ablation-latent
+  log_checkpoint: false
+
+# The study's own recipe, shared by its runs (about 3 minutes a run on 2 cores): every
+# training pair for 6 epochs, and no dropout. Under the paper's 0.75 dropout a few hundred
+# CPU steps only learn the mean angle (profiles/bench.yaml), and every rank would tie.
+model:
+  encoder_dropout: 0.0
+  fusion_dropout: 0.0
+  decoder_dropout: 0.0
+train:
+  epochs: 6
+  max_train_pairs: 0
+
+study:
+  kind: latent
+  title: "Table II: latent rank r of the fusion block (ours)"
+  runs:
+    r2: {variant: ours, label: "r = 2", set: {model.latent_rank: 2}}
+    r4: {variant: ours, label: "r = 4", set: {model.latent_rank: 4}}
+    r8: {variant: ours, label: "r = 8", set: {model.latent_rank: 8}}
+    r16: {variant: ours, label: "r = 16 (paper)", set: {model.latent_rank: 16}}
+    r32: {variant: ours, label: "r = 32", set: {model.latent_rank: 32}}
