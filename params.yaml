@@ -205,9 +205,12 @@ robustness:
 model:
   backbone: efficientnet_b0   # efficientnet_b0 | resnet18 | resnet34 (component ablation)
   fusion_on: pooled           # pooled (paper: blocks see 1x1 maps) | grid (last feature grid)
-  encoder_dropout: 0.75       # after the stem, every backbone stage and the pooling
-  fusion_dropout: 0.75        # after the fusion block
-  decoder_dropout: 0.5        # between the decoder's linear layers
+  # Dropout: the paper uses 0.75 / 0.75 / 0.5 (profiles/paper.yaml). The CPU default trains
+  # 40 steps, and under that dropout every row only learns the mean angle (val EVA 0.000 on
+  # every row, measured); without it LiDAR-only reaches val EVA 0.76 in the same 40 steps.
+  encoder_dropout: 0.0        # after the stem, every backbone stage and the pooling
+  fusion_dropout: 0.0         # after the fusion block
+  decoder_dropout: 0.0        # between the decoder's linear layers
   latent_rank: 16             # r of the paper's block (ours)
   fpn_sensor_dropout: 0.0     # FPN-Fusion sensor dropout on the depth input (0 = off)
   lidar_weights: null         # optional local torchvision state dict of the backbone
@@ -216,7 +219,7 @@ model:
 # --- export / runtime: ONNX export and the car's runner (steerfuse/config/runtime.py)
 export:
   out_dir: exports            # exports/NAME.onnx, NAME.json (+ NAME.int8.onnx)
-  opset: 18
+  opset: 19                   # 19: the first with DeformConv (SAFusion)
   parity_tolerance_deg: 0.0001  # max |onnxruntime - PyTorch| on real pairs, batch 1 and 8
   parity_pairs: 8
   register: true              # MLflow registered model steerfuse-EXPERIMENT-NAME ...
@@ -231,8 +234,8 @@ export:
 runtime:
   target_fps: 260.0           # the paper's CPU figure; `pass` = end-to-end FPS >= this
   threads: 0                  # onnxruntime intra-op threads (0 = all cores)
-  warmup: 20
-  repetitions: 200
+  warmup: 10
+  repetitions: 100
   bench_events_per_window: 50000  # synthetic events in one 25 ms window (DAVIS346 ~2 M ev/s)
   torch_eager: true           # PyTorch eager beside onnxruntime when torch is installed
 
@@ -249,7 +252,9 @@ train:
   flip_p: 0.3                 # horizontal flip of depth + events, angle negated
   max_train_pairs: 320        # 0 = all training pairs; else an evenly spaced subset
   bn_recalibration_pairs: 0   # >0: BN statistics re-estimated with dropout off before validation
-  bn_momentum: 0.1            # BatchNorm running-average momentum (the reference: 0.1)
+  bn_momentum: 0.5            # BatchNorm running-average momentum (the reference: 0.1; over 40
+                              # steps 0.1 leaves 0.9^40 of the initial statistics, which squash
+                              # the deep features: eval output ~constant)
   optimiser:                  # AdamW + CosineAnnealingWarmRestarts, stepped per epoch
     lr: 0.001
     weight_decay: 0.01

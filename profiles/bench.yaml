@@ -38,6 +38,7 @@ model:
   decoder_dropout: 0.0
 
 train:
+  bn_momentum: 0.1            # 125 steps an epoch: PyTorch's default suffices
   epochs: 4
   batch_size: 16
   max_train_pairs: 2000

@@ -21,11 +21,17 @@ sequences:
 extract:
   downscale: 1                # 346x260
 
+model:                        # the reference network's dropout
+  encoder_dropout: 0.75
+  fusion_dropout: 0.75
+  decoder_dropout: 0.5
+
 train:
   epochs: 200
   batch_size: 64
   eval_batch_size: 128
   max_train_pairs: 0          # every training pair
+  bn_momentum: 0.1            # PyTorch's, as in the reference
   normalisation:
     stats_pairs: 1024
   compute:

@@ -6,12 +6,13 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+import onnx
 import onnxruntime as ort
 import pytest
 import torch
 from torch import nn
 
-from steerfuse.config import ModelParams
+from steerfuse.config import ExportParams, ModelParams
 
 # dropout is inert in eval mode; without it the calibration pass sees eval-like activations
 NO_DROPOUT = ModelParams(encoder_dropout=0.0, fusion_dropout=0.0, decoder_dropout=0.0)
@@ -93,11 +94,13 @@ def onnx_run(tmp_path: Path) -> Callable[[nn.Module, tuple[torch.Tensor, ...]], 
             inputs,
             dynamo=True,
             optimize=False,
+            opset_version=ExportParams().opset,  # what `steerfuse export` uses
             input_names=names,
             output_names=["output"],
             verbose=False,
         )
         program.save(path)
+        onnx.checker.check_model(str(path), full_check=True)  # as `steerfuse export` checks
         session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
         assert [i.name for i in session.get_inputs()] == names
         return session.run(None, {n: x.numpy() for n, x in zip(names, inputs, strict=True)})[0]

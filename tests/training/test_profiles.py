@@ -49,8 +49,12 @@ def test_repository_profiles() -> None:
     assert bench.train.compute.accelerator == "cpu"
     assert bench.train.epochs > default.train.epochs
     assert paper.train.optimiser == default.train.optimiser  # the recipe itself is shared
-    assert paper.model == default.model and paper.model.encoder_dropout == 0.75
-    assert bench.model.encoder_dropout == 0.0  # the one documented departure (see the file)
+    # the reference's dropout and BN momentum in the paper profile; the CPU profiles depart
+    # from them (documented in their files)
+    assert (paper.model.encoder_dropout, paper.model.fusion_dropout) == (0.75, 0.75)
+    assert (paper.model.decoder_dropout, paper.train.bn_momentum) == (0.5, 0.1)
+    assert default.model.encoder_dropout == bench.model.encoder_dropout == 0.0
+    assert paper.model.latent_rank == default.model.latent_rank == 16
     assert len(bench.sequences) == len(paper.sequences) == 7
     assert default.export.parity_tolerance_deg == 1e-4  # the ONNX parity bound
     assert default.train.variants == paper.train.variants == bench.train.variants

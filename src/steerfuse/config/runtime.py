@@ -30,7 +30,7 @@ class ExportParams:
     """`steerfuse export`: where, which opset, how parity with PyTorch is proven."""
 
     out_dir: str = "exports"  # relative to the repository root
-    opset: int = 18
+    opset: int = 19  # DeformConv (SAFusion) needs 19
     # max |onnxruntime - PyTorch| in degrees over real dataset pairs, at batch 1 and 8
     parity_tolerance_deg: float = 1e-4
     parity_pairs: int = 8  # pairs checked (batch 1 each, and as one batch)

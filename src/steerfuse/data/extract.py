@@ -123,7 +123,7 @@ def depth_spec(params: Params, spec: EventFrameSpec) -> DepthSpec:
     )
 
 
-class _EventSource:
+class EventSource:
     """Raw event message → `Events`, for either event message type."""
 
     def __init__(self, plan: BagPlan) -> None:
@@ -279,7 +279,7 @@ def _stream_share(
     scan_topic = plan.topics.roles["scan"]
     ev_topic = plan.topics.roles["events"]
     assert scan_topic is not None and ev_topic is not None
-    source = _EventSource(plan)
+    source = EventSource(plan)
     stats = {
         "nonfinite_beams": 0,
         "out_of_range_beams": 0,

@@ -22,7 +22,7 @@ from steerfuse.bags.event_packet import EventPacketError
 from steerfuse.bags.events import EventDecodeError
 from steerfuse.bags.reader import open_bag
 from steerfuse.config import Params
-from steerfuse.data.extract import _EventSource
+from steerfuse.data.extract import EventSource
 from steerfuse.data.plan import BagPlan, plan_bag
 from steerfuse.errors import SteerfuseError
 from steerfuse.preprocess.events import EventFrameSpec
@@ -183,7 +183,7 @@ def replay_bag(
         needed = set(kept) | {k + 1 for k in kept}
         stamps = plan.scan_stamps
         horizon = round(params.extract.pairing.reorder_horizon_s * 1e9)
-        source = _EventSource(plan)
+        source = EventSource(plan)
         buffer = EventBuffer()
         depth: dict[int, np.ndarray] = {}
         depth_ms: dict[int, float] = {}
