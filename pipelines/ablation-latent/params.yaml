@@ -28,6 +28,7 @@ model:
 train:
   epochs: 6
   max_train_pairs: 0
+  bn_momentum: 0.1          # ~70 steps an epoch: PyTorch's default (the reference's) suffices
 
 study:
   kind: latent

@@ -53,7 +53,7 @@ COLUMNS = (
 )
 
 
-def _read_json(path: Path) -> dict[str, Any] | None:
+def read_json(path: Path) -> dict[str, Any] | None:
     try:
         return json.loads(path.read_text())
     except (OSError, ValueError):
@@ -66,8 +66,8 @@ def table1_rows(params: Params, root: str | Path = ".") -> list[dict[str, Any]]:
     metrics_dir = root / params.paths.metrics
     rows = []
     for variant in params.train.variants:
-        m = _read_json(metrics_dir / f"{variant}.json") or {}
-        bench = _read_json(metrics_dir / BENCH_DIR / f"{variant}.json") or {}
+        m = read_json(metrics_dir / f"{variant}.json") or {}
+        bench = read_json(metrics_dir / BENCH_DIR / f"{variant}.json") or {}
         paper = TABLE_I.get(variant)
         test = m.get("test") or {}
         rows.append(
@@ -96,7 +96,7 @@ def table1_rows(params: Params, root: str | Path = ".") -> list[dict[str, Any]]:
     return rows
 
 
-def _num(value: Any, spec: str) -> str:
+def fmt_num(value: Any, spec: str) -> str:
     return "n/a" if value is None else format(value, spec)
 
 
@@ -148,14 +148,14 @@ def markdown(rows: list[dict[str, Any]]) -> str:
                     _giga(r["flops_346x260"]),
                     _giga(r["paper_flops"]),
                     _giga(r["flops_trained_input"]),
-                    _num(r["rmse"], ".3f"),
-                    _num(r["mae"], ".3f"),
-                    _num(r["eva"], ".3f"),
-                    _num(r["paper_rmse"], ".3f"),
-                    _num(r["paper_mae"], ".3f"),
-                    _num(r["paper_eva"], ".3f"),
-                    _num(r["cpu_fps"], ".1f"),
-                    _num(r["end_to_end_fps"], ".1f"),
+                    fmt_num(r["rmse"], ".3f"),
+                    fmt_num(r["mae"], ".3f"),
+                    fmt_num(r["eva"], ".3f"),
+                    fmt_num(r["paper_rmse"], ".3f"),
+                    fmt_num(r["paper_mae"], ".3f"),
+                    fmt_num(r["paper_eva"], ".3f"),
+                    fmt_num(r["cpu_fps"], ".1f"),
+                    fmt_num(r["end_to_end_fps"], ".1f"),
                 ]
             )
             + " |"

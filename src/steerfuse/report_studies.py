@@ -9,14 +9,13 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 from pathlib import Path
 from typing import Any
 
 from steerfuse.atomic import atomic_path, write_text_atomic
 from steerfuse.config import Params
 from steerfuse.models.reference import COMPONENT_ABLATION_RMSE, LATENT_RANK_RMSE
-from steerfuse.report import LABELS
+from steerfuse.report import LABELS, fmt_num, read_json
 
 ABLATION_COLUMNS = (
     "run",
@@ -31,17 +30,6 @@ ABLATION_COLUMNS = (
     "eva",
     "paper_rmse",
 )
-
-
-def _read_json(path: Path) -> dict[str, Any] | None:
-    try:
-        return json.loads(path.read_text())
-    except (OSError, ValueError):
-        return None
-
-
-def _num(value: Any, spec: str) -> str:
-    return "n/a" if value is None else format(value, spec)
 
 
 def _effective(params: Params, settings: dict[str, Any], key: str) -> Any:
@@ -76,7 +64,7 @@ def ablation_rows(params: Params, root: str | Path = ".") -> list[dict[str, Any]
     metrics_dir = Path(root) / params.paths.metrics
     rows = []
     for run, spec in params.study.runs.items():
-        m = _read_json(metrics_dir / f"{run}.json") or {}
+        m = read_json(metrics_dir / f"{run}.json") or {}
         test = m.get("test") or {}
         rows.append(
             {
@@ -133,11 +121,11 @@ def ablation_markdown(params: Params, rows: list[dict[str, Any]]) -> str:
             r["settings"],
             "n/a" if r["params"] is None else f"{r['params'] / 1e6:.3f}M",
             "n/a" if r["flops_trained_input"] is None else f"{r['flops_trained_input'] / 1e9:.3f}",
-            _num(r["val_rmse"], ".3f"),
-            _num(r["rmse"], ".3f"),
-            _num(r["mae"], ".3f"),
-            _num(r["eva"], ".3f"),
-            _num(r["paper_rmse"], ".3f"),
+            fmt_num(r["val_rmse"], ".3f"),
+            fmt_num(r["rmse"], ".3f"),
+            fmt_num(r["mae"], ".3f"),
+            fmt_num(r["eva"], ".3f"),
+            fmt_num(r["paper_rmse"], ".3f"),
         ]
         lines.append("| " + " | ".join(cells) + " |")
     lines += [
@@ -203,7 +191,7 @@ def robustness_results(params: Params, root: str | Path = ".") -> dict[str, dict
     from steerfuse.training.robustness import RESULTS_DIR
 
     base = Path(root) / params.paths.metrics / RESULTS_DIR
-    return {v: _read_json(base / f"{v}.json") for v in params.study.variants}
+    return {v: read_json(base / f"{v}.json") for v in params.study.variants}
 
 
 def _points(results: dict[str, dict[str, Any] | None]) -> list[str]:

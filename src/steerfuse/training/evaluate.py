@@ -79,16 +79,9 @@ def prediction_rows(prediction, truth, t_ns, sequences) -> list[dict[str, Any]]:
     return rows
 
 
-def evaluate_variant(
-    params: Params, variant: str, *, root: str | Path = ".", name: str | None = None
-) -> dict[str, Any]:
-    """Write `metrics/NAME.json` and `plots/NAME/test_predictions.{csv,png}`; returns the metrics.
-
-    NAME is `name` (a study's run, see `train_variant`), else the variant.
-    """
+def open_trained(params: Params, variant: str, name: str, root: Path):
+    """(dataset info, trained model) of row `variant` saved as `name`, ready to evaluate."""
     check_variant(variant)
-    name = name or variant
-    root = Path(root)
     quiet_warnings()
     data = dataset_info(params, root)
     trained = load_trained(model_dir(params, name, root))
@@ -98,6 +91,19 @@ def evaluate_variant(
             file=str(trained.path),
         )
     apply_compute(params.train.compute)
+    return data, trained
+
+
+def evaluate_variant(
+    params: Params, variant: str, *, root: str | Path = ".", name: str | None = None
+) -> dict[str, Any]:
+    """Write `metrics/NAME.json` and `plots/NAME/test_predictions.{csv,png}`; returns the metrics.
+
+    NAME is `name` (a study's run, see `train_variant`), else the variant.
+    """
+    name = name or variant
+    root = Path(root)
+    data, trained = open_trained(params, variant, name, root)
     datamodule = PairsDataModule(data.path, params.train, trained.stats)
     results: dict[str, Any] = {"variant": variant, "name": name}
     pairs: dict[str, int] = {}

@@ -22,12 +22,8 @@ from steerfuse.atomic import atomic_path
 from steerfuse.config import Params
 from steerfuse.data.perturb import PerturbedDataset, robustness_grid
 from steerfuse.errors import SteerfuseError
-from steerfuse.training.checkpoint import load_trained
 from steerfuse.training.data import NormalisedPairs, open_split
-from steerfuse.training.evaluate import compute_metrics
-from steerfuse.training.fit import apply_compute, check_variant, dataset_info
-from steerfuse.training.progress import quiet_warnings
-from steerfuse.training.state import model_dir
+from steerfuse.training.evaluate import compute_metrics, open_trained
 
 RESULTS_DIR = "robustness"
 
@@ -48,17 +44,8 @@ def predict(network: torch.nn.Module, loader: DataLoader) -> tuple[torch.Tensor,
 
 def evaluate_robustness(params: Params, variant: str, *, root: str | Path = ".") -> dict[str, Any]:
     """RMSE, MAE and EVA of `variant` at every grid point; writes and returns the results."""
-    check_variant(variant)
     root = Path(root)
-    quiet_warnings()
-    data = dataset_info(params, root)
-    trained = load_trained(model_dir(params, variant, root))
-    if trained.module.variant != variant:
-        raise SteerfuseError(
-            f"checkpoint holds variant {trained.module.variant!r}, not {variant!r}",
-            file=str(trained.path),
-        )
-    apply_compute(params.train.compute)
+    data, trained = open_trained(params, variant, variant, root)
     test = open_split(data.path, "test")
     if len(test) == 0:
         raise SteerfuseError("the dataset has no test pairs", file=str(data.path))
