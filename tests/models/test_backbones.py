@@ -125,10 +125,17 @@ def test_bad_model_settings(tmp_path, yaml, message):
 
 
 def test_repository_params_are_the_defaults():
+    """The dataclass defaults are the reference network (= the paper profile); the CPU
+    default params.yaml departs from it in the dropout rates only (documented there)."""
+    from dataclasses import replace
     from pathlib import Path
 
-    repo_params = Path(__file__).resolve().parents[2] / "params.yaml"
-    assert load_params(repo_params).model == ModelParams()
+    repo = Path(__file__).resolve().parents[2]
+    assert load_params(repo / "profiles" / "paper.yaml").model == ModelParams()
+    no_dropout = replace(
+        ModelParams(), encoder_dropout=0.0, fusion_dropout=0.0, decoder_dropout=0.0
+    )
+    assert load_params(repo / "params.yaml").model == no_dropout
 
 
 def test_no_parameters_are_shared_between_encoders():
