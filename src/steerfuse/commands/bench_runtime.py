@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import argparse
 
+from steerfuse.commands._common import add_params_argument, add_root_argument
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--model", required=True, metavar="FILE", help="an exported .onnx model")
@@ -32,15 +34,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--no-mlflow", action="store_true", help="do not log the figures to the row's MLflow run"
     )
-    parser.add_argument(
-        "--params",
-        default="params.yaml",
-        metavar="FILE",
-        help="parameter file (default: params.yaml, if present)",
-    )
-    parser.add_argument(
-        "--root", default=".", metavar="DIR", help="repository root (checkpoint, MLflow store)"
-    )
+    add_params_argument(parser)
+    add_root_argument(parser)
 
 
 def _torch_eager(runner, res: dict, args, params, warmup: int, reps: int) -> None:
