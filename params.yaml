@@ -34,13 +34,13 @@ calibration:
 
 # --- sim / sequences: simulator section
 sequences:           # the default dataset: one simulated bag per entry (seed -> identical bytes)
-  - {name: seq01_oval, split: train, seed: 101, duration_s: 10.0, track: oval}
-  - {name: seq02_lshape, split: train, seed: 102, duration_s: 10.0, track: lshape}
-  - {name: seq03_random, split: train, seed: 103, duration_s: 10.0, track: random}
-  - {name: seq04_chicane, split: train, seed: 104, duration_s: 10.0, track: chicane}
-  - {name: seq05_random, split: train, seed: 105, duration_s: 10.0, track: random}
-  - {name: seq06_hall, split: test, seed: 106, duration_s: 10.0, track: hall}
-  - {name: seq07_random, split: test, seed: 107, duration_s: 10.0, track: random}
+  - {name: seq01_oval, split: train, seed: 101, duration_s: 8.0, track: oval}
+  - {name: seq02_lshape, split: train, seed: 102, duration_s: 8.0, track: lshape}
+  - {name: seq03_random, split: train, seed: 103, duration_s: 8.0, track: random}
+  - {name: seq04_chicane, split: train, seed: 104, duration_s: 8.0, track: chicane}
+  - {name: seq05_random, split: train, seed: 105, duration_s: 8.0, track: random}
+  - {name: seq06_hall, split: test, seed: 106, duration_s: 8.0, track: hall}
+  - {name: seq07_random, split: test, seed: 107, duration_s: 8.0, track: random}
 
 # simulator: world, car, controller, sensors, drivers (defaults and sources in steerfuse/config/sim.py)
 sim:
@@ -234,8 +234,8 @@ export:
 runtime:
   target_fps: 260.0           # the paper's CPU figure; `pass` = end-to-end FPS >= this
   threads: 0                  # onnxruntime intra-op threads (0 = all cores)
-  warmup: 10
-  repetitions: 100
+  warmup: 5
+  repetitions: 50
   bench_events_per_window: 50000  # synthetic events in one 25 ms window (DAVIS346 ~2 M ev/s)
   torch_eager: true           # PyTorch eager beside onnxruntime when torch is installed
 

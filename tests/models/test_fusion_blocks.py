@@ -122,6 +122,49 @@ def test_conv_gru_equations():
     torch.testing.assert_close(gru(x, h), (1 - z) * h + z * n)
 
 
+def test_conv_gru_training_on_points_matches_the_dense_convolution():
+    # training on 1x1 maps uses the centre taps alone: same outputs, same gradients
+    torch.manual_seed(0)
+    gru = ConvGRU(8)
+    for conv in (gru.update, gru.reset, gru.candidate):
+        torch.nn.init.normal_(conv.bias)
+    x, h = torch.randn(4, 8, 1, 1), torch.randn(4, 8, 1, 1)
+
+    def dense(x, h):
+        z = torch.sigmoid(
+            gru.update._conv_forward(torch.cat([x, h], 1), gru.update.weight, gru.update.bias)
+        )
+        q = torch.sigmoid(
+            gru.reset._conv_forward(torch.cat([x, h], 1), gru.reset.weight, gru.reset.bias)
+        )
+        n = torch.tanh(
+            gru.candidate._conv_forward(
+                torch.cat([x, q * h], 1), gru.candidate.weight, gru.candidate.bias
+            )
+        )
+        return (1 - z) * h + z * n
+
+    gru.train()
+    fast = gru(x, h)
+    fast.square().sum().backward()
+    fast_grads = [p.grad.clone() for p in gru.parameters()]
+    gru.zero_grad()
+    expected = dense(x, h)
+    expected.square().sum().backward()
+    torch.testing.assert_close(fast, expected, atol=1e-6, rtol=1e-5)
+    for got, want in zip(fast_grads, (p.grad for p in gru.parameters()), strict=True):
+        torch.testing.assert_close(got, want, atol=1e-6, rtol=1e-5)
+    off_centre = fast_grads[0].clone()
+    off_centre[:, :, 2, 2] = 0
+    assert torch.count_nonzero(off_centre) == 0
+    gru.eval()  # evaluation keeps the dense convolution (the exported graph, the counts)
+    torch.testing.assert_close(gru(x, h), expected, atol=1e-6, rtol=1e-5)
+    # larger maps always take the dense path
+    gru.train()
+    x4, h4 = torch.randn(1, 8, 3, 3), torch.randn(1, 8, 3, 3)
+    torch.testing.assert_close(gru(x4, h4), dense(x4, h4))
+
+
 def test_ramnet_state_order_and_carry():
     torch.manual_seed(0)
     block = build_block("ramnet", 8)
@@ -183,3 +226,21 @@ def test_deformable_align_starts_as_plain_conv():
     with torch.no_grad():
         align.offsets.bias[:18] = 0.5  # every tap moved by half a pixel
     assert not torch.allclose(align(f_d, f_e), expected, atol=1e-3)
+
+
+def test_conv_gru_skips_its_orthogonal_init_only_while_weights_are_loaded():
+    from steerfuse.models.initialisation import initialising, weights_from_checkpoint
+
+    torch.manual_seed(0)
+    with weights_from_checkpoint():
+        assert not initialising()
+        loaded = ConvGRU(8)
+    assert initialising()
+    w = loaded.update.weight.reshape(8, -1)
+    assert not torch.allclose(w @ w.T, torch.eye(8), atol=1e-3)  # PyTorch's default init
+    fresh = ConvGRU(8)
+    w = fresh.update.weight.reshape(8, -1)
+    torch.testing.assert_close(w @ w.T, torch.eye(8), atol=1e-5, rtol=0)
+    loaded.load_state_dict(fresh.state_dict())
+    x, h = torch.randn(1, 8, 2, 2), torch.randn(1, 8, 2, 2)
+    torch.testing.assert_close(loaded(x, h), fresh(x, h))

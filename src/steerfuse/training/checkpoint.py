@@ -38,6 +38,7 @@ def load_trained(model_dir: str | Path) -> TrainedModel:
         )
     import torch
 
+    from steerfuse.models.initialisation import weights_from_checkpoint
     from steerfuse.training.module import SteeringModule
 
     try:
@@ -46,7 +47,8 @@ def load_trained(model_dir: str | Path) -> TrainedModel:
         hparams = dict(ckpt_data["hyper_parameters"])
         # the trained weights replace any backbone initialisation: don't read those files
         hparams["model"] = {**hparams["model"], "lidar_weights": None, "event_weights": None}
-        module = SteeringModule(**hparams)
+        with weights_from_checkpoint():  # every tensor is replaced just below
+            module = SteeringModule(**hparams)
         module.load_state_dict(ckpt_data["state_dict"])
     except (
         RuntimeError,

@@ -3,12 +3,42 @@
 The 5x5 gate convolutions on 2C inputs are what make the block 491.5M parameters; on
 pooled (1x1) features only their centre taps ever see non-zero input, but the block is
 the original's and is counted as such.
+
+Training on 1x1 maps convolves with the centre taps alone: the same outputs, and the same
+gradients (the other taps' are exactly zero: they only ever meet zero padding), without
+the 25x im2col work that made one CPU training step ~4 s. Evaluation, export and the FLOP
+count keep the dense convolution, so the exported graph and the counts are the original's.
 """
 
 from __future__ import annotations
 
 import torch
+import torch.nn.functional as F
 from torch import Tensor, nn
+
+from steerfuse.models.initialisation import initialising
+
+
+def _centre_tap_applies(conv: nn.Conv2d, x: Tensor) -> bool:
+    kh, kw = conv.kernel_size
+    return (
+        x.shape[-2:] == (1, 1)
+        and conv.stride == (1, 1)
+        and conv.dilation == (1, 1)
+        and conv.groups == 1
+        and conv.padding == (kh // 2, kw // 2)
+        and kh % 2 == 1
+        and kw % 2 == 1
+    )
+
+
+def gate_conv(conv: nn.Conv2d, x: Tensor, *, centre_only: bool) -> Tensor:
+    """`conv(x)`; with `centre_only` on a 1x1 map, computed from the centre taps alone."""
+    if not (centre_only and _centre_tap_applies(conv, x)):
+        return conv(x)
+    kh, kw = conv.kernel_size
+    centre = conv.weight[:, :, kh // 2, kw // 2]  # (out, in): a matrix product on points
+    return F.linear(x.flatten(1), centre, conv.bias)[:, :, None, None]
 
 
 class ConvGRU(nn.Module):
@@ -20,15 +50,17 @@ class ConvGRU(nn.Module):
         self.update = nn.Conv2d(2 * channels, channels, kernel_size, padding=pad)
         self.reset = nn.Conv2d(2 * channels, channels, kernel_size, padding=pad)
         self.candidate = nn.Conv2d(2 * channels, channels, kernel_size, padding=pad)
-        for conv in (self.update, self.reset, self.candidate):
-            nn.init.orthogonal_(conv.weight)
-            nn.init.zeros_(conv.bias)
+        if initialising():  # skipped when a checkpoint is about to replace the weights
+            for conv in (self.update, self.reset, self.candidate):
+                nn.init.orthogonal_(conv.weight)
+                nn.init.zeros_(conv.bias)
 
     def forward(self, x: Tensor, h: Tensor) -> Tensor:
+        fast = self.training
         xh = torch.cat([x, h], dim=1)
-        z = torch.sigmoid(self.update(xh))
-        q = torch.sigmoid(self.reset(xh))
-        n = torch.tanh(self.candidate(torch.cat([x, q * h], dim=1)))
+        z = torch.sigmoid(gate_conv(self.update, xh, centre_only=fast))
+        q = torch.sigmoid(gate_conv(self.reset, xh, centre_only=fast))
+        n = torch.tanh(gate_conv(self.candidate, torch.cat([x, q * h], dim=1), centre_only=fast))
         return (1 - z) * h + z * n
 
 
