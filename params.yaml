@@ -222,6 +222,7 @@ export:
   opset: 19                   # 19: the first with DeformConv (SAFusion)
   parity_tolerance_deg: 0.0001  # max |onnxruntime - PyTorch| on real pairs, batch 1 and 8
   parity_pairs: 8
+  parity_rounding_factor: 4.0   # or 4x PyTorch's own fp32 error (vs fp64) where that is larger
   register: true              # MLflow registered model steerfuse-EXPERIMENT-NAME ...
   alias: candidate            # ... with this alias
   quantization:               # INT8 static (onnxruntime.quantization), calibrated on training pairs

@@ -1,7 +1,13 @@
 # A CPU profile that trains long enough for the Table I comparison to mean something, in
-# about 2 hours on 2 cores (projected from `steerfuse bench train`; see below): 87x65 inputs,
-# seven 30 s recordings (~4,600 training / ~800 validation / ~2,100 test pairs), 2,000
-# training pairs per epoch, 4 epochs, every row.
+# about 1.5 hours on 2 cores: 87x65 inputs, seven 20 s recordings (~2,900 training / ~500
+# validation / ~1,300 test pairs), 1,400 training pairs per epoch, 4 epochs (350 steps of
+# 16), every row.
+#
+# Why 350 steps: after the default's 40 steps the eval-mode networks with multiplicative
+# fusion (ours, RENet) still amplify test inputs unlike their training batches (test RMSE
+# 25 and 2e7 deg); measured on the default data, `ours` is stable from ~140 steps on
+# (test RMSE 1.7 deg, EVA 0.90), and the component ablation's 300-420 steps learn on every
+# configuration.
 #
 # One deliberate departure from the paper's recipe: no dropout. The reference network drops
 # 75% of the activations after the stem, after every EfficientNet stage and after pooling;
@@ -15,19 +21,19 @@
 #   steerfuse train --variant ours --params profiles/bench.yaml      # or one row by hand
 #   steerfuse bench train --params profiles/bench.yaml               # re-project on this machine
 #
-# Projection on 2 idle cores (per-step and per-pair costs measured at 87x65, batch 16):
-# ~22 min per epoch for all 11 rows (RAMNet alone ~8 min), ~12 min of simulation,
-# ~6 min of final evaluation, ~5 min of process start-up: ~1 h 50 min.
+# Projection on 2 idle cores (`steerfuse bench train`, 87x65, batch 16): one step of all 11
+# rows ~8.7 s (RAMNet 2.0 s, SAFusion 1.7 s) -> ~51 min of training, ~9 min of validation and
+# evaluation, ~4 min of simulation, ~15 min of export, benchmark and process start-up.
 extends: ../params.yaml
 
 sequences:
-  - {name: seq01_oval, split: train, seed: 101, duration_s: 30.0, track: oval}
-  - {name: seq02_lshape, split: train, seed: 102, duration_s: 30.0, track: lshape}
-  - {name: seq03_random, split: train, seed: 103, duration_s: 30.0, track: random}
-  - {name: seq04_chicane, split: train, seed: 104, duration_s: 30.0, track: chicane}
-  - {name: seq05_random, split: train, seed: 105, duration_s: 30.0, track: random}
-  - {name: seq06_hall, split: test, seed: 106, duration_s: 30.0, track: hall}
-  - {name: seq07_random, split: test, seed: 107, duration_s: 30.0, track: random}
+  - {name: seq01_oval, split: train, seed: 101, duration_s: 20.0, track: oval}
+  - {name: seq02_lshape, split: train, seed: 102, duration_s: 20.0, track: lshape}
+  - {name: seq03_random, split: train, seed: 103, duration_s: 20.0, track: random}
+  - {name: seq04_chicane, split: train, seed: 104, duration_s: 20.0, track: chicane}
+  - {name: seq05_random, split: train, seed: 105, duration_s: 20.0, track: random}
+  - {name: seq06_hall, split: test, seed: 106, duration_s: 20.0, track: hall}
+  - {name: seq07_random, split: test, seed: 107, duration_s: 20.0, track: random}
 
 extract:
   downscale: 4                # 87x65
@@ -38,10 +44,10 @@ model:
   decoder_dropout: 0.0
 
 train:
-  bn_momentum: 0.1            # 125 steps an epoch: PyTorch's default suffices
+  bn_momentum: 0.1            # 88 steps an epoch: PyTorch's default suffices
   epochs: 4
   batch_size: 16
-  max_train_pairs: 2000
+  max_train_pairs: 1400
   progress: lines
 
 tracking:

@@ -193,6 +193,35 @@ def test_parity_check_fails_loudly_beyond_the_tolerance() -> None:
         parity(reference, batch_dependent, depth, events, tolerance_deg=1e-4)
 
 
+def test_parity_allows_a_multiple_of_the_references_own_float32_error() -> None:
+    depth = np.zeros((8, 2, 4, 4), np.float32)
+    events = np.arange(8, dtype=np.float32)[:, None, None, None] * np.ones((8, 3, 4, 4), np.float32)
+
+    def reference(d, e):  # float32 result, 1e-4 deg from exact on the last pair
+        return e.mean(axis=(1, 2, 3)) + np.where(e.mean(axis=(1, 2, 3)) == 7, 1e-4, 0.0)
+
+    def exact(d, e):
+        return e.mean(axis=(1, 2, 3)).astype(np.float64)
+
+    def candidate(d, e):  # 3e-4 from the reference: beyond 1e-4, within 4 x 1e-4
+        return reference(d, e) + 3e-4
+
+    ok = parity(
+        reference, candidate, depth, events, tolerance_deg=1e-4, exact=exact, rounding_factor=4
+    )
+    assert ok["pass"]
+    assert ok["reference_float32_error_deg"] == pytest.approx(1e-4, rel=1e-3)
+    assert ok["allowed_deg"] == pytest.approx(4e-4, rel=1e-3)
+    # the same difference without the float64 reference: the tolerance alone decides
+    with pytest.raises(SteerfuseError, match=r"allowed 0\.0001: tolerance 0\.0001\)"):
+        parity(reference, candidate, depth, events, tolerance_deg=1e-4)
+    # beyond the multiple: fails, naming both bounds
+    with pytest.raises(SteerfuseError, match=r"own float32 error 0\.0001 x 2"):
+        parity(
+            reference, candidate, depth, events, tolerance_deg=1e-4, exact=exact, rounding_factor=2
+        )
+
+
 def _cli(capsys, args: list[str]) -> tuple[int, str]:
     code = main(args)
     err = capsys.readouterr().err.strip()

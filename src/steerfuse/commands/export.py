@@ -33,7 +33,13 @@ def run(args: argparse.Namespace) -> int:
         f"[{args.variant}] {report['onnx']}: {report['size_bytes'] / 1e6:.1f} MB, opset "
         f"{report['opset']}, checker passed; parity max |ORT - PyTorch| "
         f"{par['max_abs_diff_deg']:.2e} deg at batch 1 and {par['pairs']} "
-        f"(tolerance {par['tolerance_deg']:g})",
+        f"(allowed {par['allowed_deg']:.2e}: tolerance {par['tolerance_deg']:g}"
+        + (
+            f", PyTorch's own fp32 error {par['reference_float32_error_deg']:.2e}"
+            if par.get("reference_float32_error_deg") is not None
+            else ""
+        )
+        + ")",
         flush=True,
     )
     q = report.get("int8")

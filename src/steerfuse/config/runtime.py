@@ -34,6 +34,8 @@ class ExportParams:
     # max |onnxruntime - PyTorch| in degrees over real dataset pairs, at batch 1 and 8
     parity_tolerance_deg: float = 1e-4
     parity_pairs: int = 8  # pairs checked (batch 1 each, and as one batch)
+    # or this many times PyTorch's own float32 error (against float64) if larger; 0 = off
+    parity_rounding_factor: float = 4.0
     register: bool = True  # register the logged ONNX model in MLflow with alias `candidate`
     alias: str = "candidate"
     quantization: QuantizationParams = field(default_factory=QuantizationParams)
@@ -43,6 +45,8 @@ class ExportParams:
             raise ValueError(f"opset must be within 7..23, got {self.opset}")
         if self.parity_tolerance_deg <= 0:
             raise ValueError("parity_tolerance_deg must be positive")
+        if self.parity_rounding_factor < 0:
+            raise ValueError("parity_rounding_factor must not be negative")
         if self.parity_pairs < 1:
             raise ValueError("parity_pairs must be at least 1")
 

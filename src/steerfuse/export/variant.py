@@ -16,6 +16,7 @@ leaves nothing behind.
 from __future__ import annotations
 
 import contextlib
+import copy
 import json
 import os
 import tempfile
@@ -250,6 +251,14 @@ def export_variant(
         with torch.inference_mode():
             return net(torch.from_numpy(d), torch.from_numpy(e)).numpy()
 
+    def exact(d: np.ndarray, e: np.ndarray) -> np.ndarray:
+        """The checkpoint in float64: how far PyTorch's own float32 result is from exact."""
+        net64 = copy.deepcopy(net).double()
+        with torch.inference_mode():
+            out = net64(torch.from_numpy(d).double(), torch.from_numpy(e).double()).numpy()
+        del net64
+        return out
+
     # example batch of two real pairs (batch 1 would let the exporter fix the batch size)
     pick = [0, 1] if len(depth) > 1 else [0, 0]
     ex_d, ex_e = torch.from_numpy(depth[pick]), torch.from_numpy(events[pick])
@@ -286,8 +295,15 @@ def export_variant(
         export_s = time.perf_counter() - t0
         check_onnx(tmp_onnx)
         runner = SteeringRunner(tmp_onnx)
+        rounding = ex.parity_rounding_factor
         result = parity(
-            reference, runner.infer, depth, events, tolerance_deg=ex.parity_tolerance_deg
+            reference,
+            runner.infer,
+            depth,
+            events,
+            tolerance_deg=ex.parity_tolerance_deg,
+            exact=exact if rounding > 0 else None,
+            rounding_factor=rounding,
         )
         result["pairs_from"] = used
         report: dict[str, Any] = {
@@ -326,6 +342,7 @@ def export_variant(
                 files[paths["int8"].name] = tmp_int8
             metrics = {
                 "export.parity_max_abs_diff_deg": result["max_abs_diff_deg"],
+                "export.parity_allowed_deg": result["allowed_deg"],
                 "export.size_bytes": report["size_bytes"],
             }
             for key, value in (report.get("int8", {}).get("change") or {}).items():
