@@ -33,6 +33,9 @@ LABELS = {
     "concat": "No fusion (concat)",
 }
 BENCH_DIR = "bench"
+# a row whose test predictions reach beyond this multiple of the largest true angle is
+# flagged: its eval-mode network diverges on some inputs (seen after very short training)
+DIVERGED_FACTOR = 2.0
 COLUMNS = (
     "variant",
     "row",
@@ -88,12 +91,22 @@ def table1_rows(params: Params, root: str | Path = ".") -> list[dict[str, Any]]:
                 "val_rmse": (m.get("val") or {}).get("rmse"),
                 "cpu_fps": bench.get("fps"),
                 "end_to_end_fps": bench.get("end_to_end_fps"),
+                "_range": ((m.get("range") or {}).get("test")) or {},
                 "_input": m.get("input"),
                 "_epochs": m.get("epochs"),
                 "_pairs": m.get("pairs"),
             }
         )
     return rows
+
+
+def diverged(row: dict[str, Any]) -> bool:
+    """Whether the row's test predictions reach far beyond every true angle."""
+    pred = row["_range"].get("max_abs_prediction_deg")
+    truth = row["_range"].get("max_abs_truth_deg")
+    if truth is None or not truth > 0:
+        return False
+    return pred is None or pred > DIVERGED_FACTOR * truth
 
 
 def fmt_num(value: Any, spec: str) -> str:
@@ -148,7 +161,7 @@ def markdown(rows: list[dict[str, Any]]) -> str:
                     _giga(r["flops_346x260"]),
                     _giga(r["paper_flops"]),
                     _giga(r["flops_trained_input"]),
-                    fmt_num(r["rmse"], ".3f"),
+                    fmt_num(r["rmse"], ".3f") + (" ⚠" if diverged(r) else ""),
                     fmt_num(r["mae"], ".3f"),
                     fmt_num(r["eva"], ".3f"),
                     fmt_num(r["paper_rmse"], ".3f"),
@@ -167,6 +180,20 @@ def markdown(rows: list[dict[str, Any]]) -> str:
         "car's preprocessing (both from `steerfuse bench runtime`, n/a until it has run).",
         "",
     ]
+    flagged = [r for r in rows if diverged(r)]
+    if flagged:
+        detail = ", ".join(
+            f"{r['row']} (up to {fmt_num(r['_range'].get('max_abs_prediction_deg'), '.3g')} deg)"
+            for r in flagged
+        )
+        truth = max(r["_range"]["max_abs_truth_deg"] for r in flagged)
+        lines += [
+            f"⚠ Diverged: test predictions beyond {DIVERGED_FACTOR:g} x the largest true angle "
+            f"(±{truth:.1f} deg): {detail}. Their eval-mode networks amplify some test inputs; "
+            "seen after very short training (the CPU default trains 40 steps; "
+            "profiles/bench.yaml trains 350).",
+            "",
+        ]
     return "\n".join(lines)
 
 

@@ -73,6 +73,9 @@ def test_predictions_file_agrees_with_metrics_and_with_a_numpy_forward(trained, 
     metrics = json.loads((root / "metrics" / "ours.json").read_text())["test"]
     for key, value in _numpy_metrics(pred, truth).items():
         assert metrics[key] == pytest.approx(value, rel=1e-3, abs=1e-3)
+    span = json.loads((root / "metrics" / "ours.json").read_text())["range"]["test"]
+    assert span["max_abs_prediction_deg"] == pytest.approx(np.abs(pred).max(), abs=1e-5)
+    assert span["max_abs_truth_deg"] == pytest.approx(np.abs(truth).max(), abs=1e-5)
     # the car's path: numpy normalisation of the stored pair, then the bare network
     trained_model = load_trained(root / "models" / "ours")
     depth, events = zip(
@@ -145,3 +148,34 @@ def test_report_takes_cpu_fps_from_the_runtime_benchmark(trained, tmp_path) -> N
         assert lidar.endswith("| n/a | n/a |")
     finally:
         (bench / "ours.json").unlink()
+
+
+def test_report_flags_a_row_whose_predictions_diverge(trained) -> None:
+    root, params, _ = trained
+    path = root / "metrics" / "ours.json"
+    original = path.read_text()
+    metrics = json.loads(original)
+    truth = metrics["range"]["test"]["max_abs_truth_deg"]
+    try:
+        assert main(["report", "--params", str(params), "--root", str(root)]) == 0
+        md = (root / "reports" / "table1.md").read_text()
+        flagged = "⚠" in md
+        # the mini run's own predictions decide; then force each case
+        metrics["range"]["test"]["max_abs_prediction_deg"] = 1.5 * truth
+        path.write_text(json.dumps(metrics))
+        assert main(["report", "--params", str(params), "--root", str(root)]) == 0
+        assert "⚠" not in (root / "reports" / "table1.md").read_text()
+        metrics["range"]["test"]["max_abs_prediction_deg"] = 40 * truth
+        path.write_text(json.dumps(metrics))
+        assert main(["report", "--params", str(params), "--root", str(root)]) == 0
+        md = (root / "reports" / "table1.md").read_text()
+        ours = next(line for line in md.splitlines() if line.startswith("| Ours |"))
+        assert " ⚠ |" in ours
+        assert (
+            f"⚠ Diverged: test predictions beyond 2 x the largest true angle (±{truth:.1f} deg): Ours (up to {40 * truth:.3g} deg)"
+            in md
+        )
+    finally:
+        path.write_text(original)
+        assert main(["report", "--params", str(params), "--root", str(root)]) == 0
+    assert ("⚠" in (root / "reports" / "table1.md").read_text()) == flagged

@@ -107,12 +107,17 @@ def evaluate_variant(
     datamodule = PairsDataModule(data.path, params.train, trained.stats)
     results: dict[str, Any] = {"variant": variant, "name": name}
     pairs: dict[str, int] = {}
+    ranges: dict[str, dict[str, float | None]] = {}
     rows: list[dict[str, Any]] = []
     for split in SPLITS:
         if len(datamodule.split(split)) == 0:
             raise SteerfuseError(f"the dataset has no {split} pairs", file=str(data.path))
         prediction, truth, t_ns, sequences = predict_split(params, trained, datamodule, split)
         results[split] = compute_metrics(prediction, truth)
+        ranges[split] = {
+            "max_abs_prediction_deg": _finite(float(prediction.abs().max())),
+            "max_abs_truth_deg": _finite(float(truth.abs().max())),
+        }
         pairs[split] = len(truth)
         if split == "test":
             rows = prediction_rows(prediction, truth, t_ns, sequences)
@@ -132,6 +137,8 @@ def evaluate_variant(
                 else None
             ),
             "dataset_manifest_sha256": data.manifest_sha256,
+            # the report flags a row whose predictions leave any plausible angle
+            "range": ranges,
         }
     )
 
