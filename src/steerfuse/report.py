@@ -189,9 +189,9 @@ def markdown(rows: list[dict[str, Any]]) -> str:
         truth = max(r["_range"]["max_abs_truth_deg"] for r in flagged)
         lines += [
             f"⚠ Diverged: test predictions beyond {DIVERGED_FACTOR:g} x the largest true angle "
-            f"(±{truth:.1f} deg): {detail}. Their eval-mode networks amplify some test inputs; "
-            "seen after very short training (the CPU default trains 40 steps; "
-            "profiles/bench.yaml trains 350).",
+            f"(±{truth:.1f} deg): {detail}. Their eval-mode networks amplify some test inputs "
+            "unlike their training batches; the CPU default trains 40 steps a row, "
+            "profiles/bench.yaml 350.",
             "",
         ]
     return "\n".join(lines)
