@@ -25,8 +25,8 @@ def parity(
 ) -> dict[str, Any]:
     """Max |candidate - reference| (degrees) one pair at a time and over all pairs as one batch.
 
-    Raises `SteerfuseError` above the allowed difference: `tolerance_deg`, or, when `exact`
-    (the reference in float64) is given, `rounding_factor` times the reference's own float32
+    Raises `SteerfuseError` above the allowed difference: `tolerance_deg`, or, with `exact`
+    (the reference in float64) and a positive `rounding_factor`, that many times its float32
     error if that is larger. A fixed tolerance in degrees cannot hold for every network: a
     briefly trained one amplifies float32 rounding (measured: PyTorch fp32 against fp64 up to
     ~1e-4 deg), and no float32 runtime can be asked to agree with PyTorch more closely than
@@ -35,6 +35,8 @@ def parity(
     """
     n = len(depth)
     ref = np.asarray(reference(depth, events), np.float64).reshape(n)
+    if rounding_factor <= 0:
+        exact = None  # the tolerance alone decides: don't run the float64 reference
     float32_error = None
     if exact is not None:
         float32_error = float(

@@ -16,7 +16,6 @@ leaves nothing behind.
 from __future__ import annotations
 
 import contextlib
-import copy
 import json
 import os
 import tempfile
@@ -252,12 +251,17 @@ def export_variant(
             return net(torch.from_numpy(d), torch.from_numpy(e)).numpy()
 
     def exact(d: np.ndarray, e: np.ndarray) -> np.ndarray:
-        """The checkpoint in float64: how far PyTorch's own float32 result is from exact."""
-        net64 = copy.deepcopy(net).double()
-        with torch.inference_mode():
-            out = net64(torch.from_numpy(d).double(), torch.from_numpy(e).double()).numpy()
-        del net64
-        return out
+        """The checkpoint in float64: how far PyTorch's own float32 result is from exact.
+
+        Converted in place and back (float32 -> float64 -> float32 is lossless), not copied:
+        RAMNet's copy alone would be 2 GB more."""
+        try:
+            with torch.inference_mode():
+                return net.double()(
+                    torch.from_numpy(d).double(), torch.from_numpy(e).double()
+                ).numpy()
+        finally:
+            net.float()
 
     # example batch of two real pairs (batch 1 would let the exporter fix the batch size)
     pick = [0, 1] if len(depth) > 1 else [0, 0]
@@ -295,15 +299,14 @@ def export_variant(
         export_s = time.perf_counter() - t0
         check_onnx(tmp_onnx)
         runner = SteeringRunner(tmp_onnx)
-        rounding = ex.parity_rounding_factor
         result = parity(
             reference,
             runner.infer,
             depth,
             events,
             tolerance_deg=ex.parity_tolerance_deg,
-            exact=exact if rounding > 0 else None,
-            rounding_factor=rounding,
+            exact=exact,
+            rounding_factor=ex.parity_rounding_factor,
         )
         result["pairs_from"] = used
         report: dict[str, Any] = {
