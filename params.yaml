@@ -200,6 +200,7 @@ robustness:
   event_dropout: [1.0]                # fraction of pairs whose event window is emptied
   lidar_beam_dropout: [0.25, 0.5, 0.75]  # fraction of each scan's beams returning nothing
   seed: 0                             # which windows / beams drop out
+  max_test_pairs: 0                   # 0 = every test pair; else an evenly spaced subset
 
 # --- model: network section
 model:

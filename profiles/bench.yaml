@@ -52,3 +52,6 @@ train:
 
 tracking:
   experiment: table1-bench
+
+robustness:
+  max_test_pairs: 400         # of ~1,330: the study's 26 points x 9 rows within ~30 minutes

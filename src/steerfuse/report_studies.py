@@ -210,12 +210,18 @@ def robustness_markdown(params: Params, results: dict[str, dict[str, Any] | None
     lookup = {
         (v, p["perturbation"]): p for v, r in results.items() for p in (r or {}).get("points", [])
     }
-    pairs = next((r["test_pairs"] for r in results.values() if r), None)
+    first = next((r for r in results.values() if r), None)
+    pairs = "n/a"
+    if first is not None:
+        pairs = str(first["test_pairs"])
+        of = first.get("test_pairs_in_split", first["test_pairs"])
+        if of != first["test_pairs"]:
+            pairs = f"{pairs} (evenly spaced, of {of})"
     lines = [
         f"# {params.study.title or 'Robustness to calibration error and sensor dropout'}",
         "",
         f"Test RMSE [deg] of every row under each perturbation, applied at evaluation time to the "
-        f"{pairs if pairs is not None else 'n/a'} test pairs (models trained on the nominal "
+        f"{pairs} test pairs (models trained on the nominal "
         "calibration by the main pipeline). Rotation in degrees about the camera body axes "
         "(roll x forward, pitch y left, yaw z up), translation in cm along them; event dropout "
         "= fraction of pairs with an empty event window; LiDAR dropout = fraction of each "

@@ -12,7 +12,7 @@ import torch.nn.functional as F
 from steerfuse.models import FUSION_BLOCKS, count_parameters
 from steerfuse.models.fusion import build_block
 from steerfuse.models.fusion.drfuser import LocalSelfAttention
-from steerfuse.models.fusion.ramnet import ConvGRU
+from steerfuse.models.fusion.ramnet import ConvGRU, centre_tap_inference
 from steerfuse.models.fusion.safusion import DeformableAlign, cost_volume
 from steerfuse.models.reference import BLOCK_PARAMS
 
@@ -157,12 +157,35 @@ def test_conv_gru_training_on_points_matches_the_dense_convolution():
     off_centre = fast_grads[0].clone()
     off_centre[:, :, 2, 2] = 0
     assert torch.count_nonzero(off_centre) == 0
-    gru.eval()  # evaluation keeps the dense convolution (the exported graph, the counts)
+    gru.eval()  # eval outside centre_tap_inference(): dense (the exported graph, the counts)
     torch.testing.assert_close(gru(x, h), expected, atol=1e-6, rtol=1e-5)
     # larger maps always take the dense path
     gru.train()
     x4, h4 = torch.randn(1, 8, 3, 3), torch.randn(1, 8, 3, 3)
     torch.testing.assert_close(gru(x4, h4), dense(x4, h4))
+
+
+def test_conv_gru_centre_taps_in_evaluation_only_when_asked():
+    # evaluate / validation / robustness: the centre taps inside centre_tap_inference();
+    # export and the FLOP count (outside it) run the dense convolution
+    torch.manual_seed(0)
+    gru = ConvGRU(8).eval()
+    dense_calls = []
+    for conv in (gru.update, gru.reset, gru.candidate):
+        conv.forward = (lambda f: lambda x: dense_calls.append(1) or f(x))(conv.forward)
+    x, h = torch.randn(4, 8, 1, 1), torch.randn(4, 8, 1, 1)
+    with torch.inference_mode():
+        expected = gru(x, h)
+        assert len(dense_calls) == 3
+        with centre_tap_inference():
+            with centre_tap_inference():  # nests
+                pass
+            fast = gru(x, h)
+        assert len(dense_calls) == 3
+        again = gru(x, h)
+    assert len(dense_calls) == 6
+    torch.testing.assert_close(fast, expected, atol=1e-6, rtol=1e-5)
+    torch.testing.assert_close(again, expected, atol=0, rtol=0)
 
 
 def test_ramnet_state_order_and_carry():

@@ -244,6 +244,38 @@ def test_perturbations_change_what_the_model_sees(robust, mini) -> None:
     assert res["rotation-yaw-5"]["rmse"] != res["none"]["rmse"]
 
 
+def test_robustness_on_an_evenly_spaced_subset_of_the_test_pairs(robust, mini, tmp_path) -> None:
+    from dataclasses import replace
+
+    from steerfuse.preprocess.normalise import normalise_pair
+    from steerfuse.training.robustness import evaluate_robustness
+
+    root, params_file = robust
+    params = load_params(params_file)
+    params = replace(
+        params,
+        robustness=replace(params.robustness, max_test_pairs=3),
+        paths=replace(params.paths, metrics=str(tmp_path / "metrics")),
+        tracking=replace(params.tracking, enabled=False),
+    )
+    res = evaluate_robustness(params, "ours", root=root)
+    test = open_dataset(mini.dataset, "test")
+    assert len(test) > 3
+    assert res["test_pairs"] == 3 and res["test_pairs_in_split"] == len(test)
+    picked = np.linspace(0, len(test) - 1, 3).round().astype(int)
+    trained = load_trained(root / "models" / "ours")
+    pairs = [normalise_pair(test[i]["depth"], test[i]["events"], trained.stats) for i in picked]
+    with torch.inference_mode():
+        pred = trained.module(
+            torch.from_numpy(np.stack([p[0] for p in pairs])),
+            torch.from_numpy(np.stack([p[1] for p in pairs])),
+        ).numpy()
+    truth = np.array([test[int(i)]["steering"] for i in picked])
+    none = res["points"][0]
+    assert none["perturbation"] == "none"
+    assert none["rmse"] == pytest.approx(float(np.sqrt(np.mean((truth - pred) ** 2))), rel=1e-4)
+
+
 def test_robustness_report_and_mlflow(robust) -> None:
     root, _ = robust
     md = (root / "reports" / "robustness.md").read_text()

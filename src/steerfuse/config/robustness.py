@@ -24,6 +24,8 @@ class RobustnessParams:
     event_dropout: fraction of the pairs whose event window is emptied (1 = every window:
       the event camera is gone). lidar_beam_dropout: fraction of each scan's beams that
       return nothing. Which windows / beams is drawn from `seed` (same seed, same draws).
+    max_test_pairs: 0 = every test pair; else an evenly spaced subset of that many, the same
+      pairs at every point (the study costs grid points x rows x pairs forward passes).
     """
 
     rotation_axes: tuple[RotationAxis, ...] = ("roll", "pitch", "yaw")
@@ -33,8 +35,11 @@ class RobustnessParams:
     event_dropout: tuple[float, ...] = (1.0,)
     lidar_beam_dropout: tuple[float, ...] = (0.25, 0.5, 0.75)
     seed: int = 0
+    max_test_pairs: int = 0
 
     def __post_init__(self) -> None:
+        if isinstance(self.max_test_pairs, bool) or self.max_test_pairs < 0:
+            raise ValueError("max_test_pairs must be a non-negative integer (0 = all)")
         for name in ("rotation_deg", "translation_cm", "event_dropout", "lidar_beam_dropout"):
             if not all(math.isfinite(v) for v in getattr(self, name)):
                 raise ValueError(f"{name} must be finite numbers")

@@ -22,7 +22,8 @@ from steerfuse.atomic import atomic_path
 from steerfuse.config import Params
 from steerfuse.data.perturb import PerturbedDataset, robustness_grid
 from steerfuse.errors import SteerfuseError
-from steerfuse.training.data import NormalisedPairs, open_split
+from steerfuse.models.fusion.ramnet import centre_tap_inference
+from steerfuse.training.data import NormalisedPairs, evenly_spaced, open_split
 from steerfuse.training.evaluate import compute_metrics, open_trained
 
 RESULTS_DIR = "robustness"
@@ -36,9 +37,10 @@ def results_file(params: Params, variant: str, root: str | Path = ".") -> Path:
 def predict(network: torch.nn.Module, loader: DataLoader) -> tuple[torch.Tensor, torch.Tensor]:
     """(prediction, truth) over `loader`, in order."""
     predictions, truths = [], []
-    for batch in loader:
-        predictions.append(network(batch["depth"], batch["events"]).float())
-        truths.append(batch["steering"].float())
+    with centre_tap_inference():
+        for batch in loader:
+            predictions.append(network(batch["depth"], batch["events"]).float())
+            truths.append(batch["steering"].float())
     return torch.cat(predictions), torch.cat(truths)
 
 
@@ -50,6 +52,7 @@ def evaluate_robustness(params: Params, variant: str, *, root: str | Path = ".")
     if len(test) == 0:
         raise SteerfuseError("the dataset has no test pairs", file=str(data.path))
     grid = robustness_grid(params.robustness)
+    subset = evenly_spaced(len(test), params.robustness.max_test_pairs)
     workers = params.train.compute.num_workers
     network = trained.module.eval()
     points = []
@@ -57,7 +60,7 @@ def evaluate_robustness(params: Params, variant: str, *, root: str | Path = ".")
     for i, perturbation in enumerate(grid):
         t0 = time.perf_counter()
         pairs = NormalisedPairs(
-            PerturbedDataset(test, perturbation, params.robustness.seed), trained.stats
+            PerturbedDataset(test, perturbation, params.robustness.seed), trained.stats, subset
         )
         loader = DataLoader(
             pairs,
@@ -88,7 +91,8 @@ def evaluate_robustness(params: Params, variant: str, *, root: str | Path = ".")
         )
     results = {
         "variant": variant,
-        "test_pairs": len(test),
+        "test_pairs": len(subset),
+        "test_pairs_in_split": len(test),
         "seed": params.robustness.seed,
         "points": points,
         "seconds": round(time.perf_counter() - started, 2),

@@ -6,17 +6,35 @@ the original's and is counted as such.
 
 Training on 1x1 maps convolves with the centre taps alone: the same outputs, and the same
 gradients (the other taps' are exactly zero: they only ever meet zero padding), without
-the 25x im2col work that made one CPU training step ~4 s. Evaluation, export and the FLOP
-count keep the dense convolution, so the exported graph and the counts are the original's.
+the 25x im2col work that made one CPU training step ~4 s. Evaluation does the same inside
+`centre_tap_inference()` (validation, `steerfuse evaluate`, the robustness study); export,
+its parity reference and the FLOP count keep the dense convolution, so the exported graph
+and the counts are the original's.
 """
 
 from __future__ import annotations
+
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
 from steerfuse.models.initialisation import initialising
+
+_centre_tap_inference = 0
+
+
+@contextmanager
+def centre_tap_inference() -> Iterator[None]:
+    """Inside, eval-mode gates on 1x1 maps also use the centre taps alone (see above)."""
+    global _centre_tap_inference
+    _centre_tap_inference += 1
+    try:
+        yield
+    finally:
+        _centre_tap_inference -= 1
 
 
 def _centre_tap_applies(conv: nn.Conv2d, x: Tensor) -> bool:
@@ -56,7 +74,7 @@ class ConvGRU(nn.Module):
                 nn.init.zeros_(conv.bias)
 
     def forward(self, x: Tensor, h: Tensor) -> Tensor:
-        fast = self.training
+        fast = self.training or _centre_tap_inference > 0
         xh = torch.cat([x, h], dim=1)
         z = torch.sigmoid(gate_conv(self.update, xh, centre_only=fast))
         q = torch.sigmoid(gate_conv(self.reset, xh, centre_only=fast))
