@@ -20,7 +20,10 @@ tracking:
   experiment: ablation-components
   log_checkpoint: false
 
-# The study's recipe, shared by its runs (as in pipelines/ablation-latent/params.yaml)
+# The study's recipe, shared by its runs: the latent study's (pipelines/ablation-latent/
+# params.yaml), so that "+ fusion block" and that study's r = 16 are one configuration, as
+# the paper's Tables II and III share that row. At lr 1e-3 it diverged in eval mode (best
+# epoch 1, test RMSE 6.07 deg, EVA 0) while the three concat rows reached 1.28-1.42.
 model:
   encoder_dropout: 0.0
   fusion_dropout: 0.0
@@ -28,7 +31,9 @@ model:
 train:
   epochs: 6
   max_train_pairs: 0
-  bn_momentum: 0.1          # ~70 steps an epoch: PyTorch's default (the reference's) suffices
+  bn_momentum: 0.1          # ~50 steps an epoch: PyTorch's default (the reference's) suffices
+  optimiser:
+    lr: 0.0003
 
 study:
   kind: components

@@ -138,6 +138,11 @@ def test_repository_studies_load_and_name_their_runs() -> None:
     assert [r.variant for r in components.study.runs.values()] == ["concat"] * 3 + ["ours"]
     resnet = load_params(REPO / "pipelines/ablation-components/params.yaml", run="resnet")
     assert resnet.model.backbone == "resnet18" and resnet.train.kl_weight == 0.0
+    # Tables II and III share a row: "+ fusion block" is the latent study's r = 16
+    r16 = load_params(REPO / "pipelines/ablation-latent/params.yaml", run="r16")
+    fusion = load_params(REPO / "pipelines/ablation-components/params.yaml", run="effnet_kl_fusion")
+    assert (r16.model, r16.train) == (fusion.model, fusion.train)
+    assert latent.study.runs["r16"].variant == components.study.runs["effnet_kl_fusion"].variant
     robust = load_params(REPO / "pipelines/robustness/params.yaml")
     main_params = load_params(REPO / "params.yaml")
     assert robust.paths.models == main_params.paths.models  # the main pipeline's rows
