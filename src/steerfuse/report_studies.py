@@ -254,9 +254,25 @@ def robustness_csv(results: dict[str, dict[str, Any] | None]) -> str:
     return _csv(rows, ROBUST_COLUMNS)
 
 
+LOG_SCALE_SPREAD = 10.0
+
+
+def chart_log_scale(results: dict[str, dict[str, Any] | None]) -> bool:
+    """A log RMSE axis where the rows' errors span more than LOG_SCALE_SPREAD x: on a linear
+    one a diverged row (RENet at 28 deg beside rows at 1) flattens every other curve."""
+    values = [
+        p["rmse"]
+        for r in results.values()
+        for p in (r or {}).get("points", [])
+        if p["rmse"] is not None and p["rmse"] > 0
+    ]
+    return bool(values) and max(values) > LOG_SCALE_SPREAD * min(values)
+
+
 def robustness_chart(results: dict[str, dict[str, Any] | None], out: Path) -> None:
     """RMSE against magnitude: one panel per perturbed quantity, one line per row."""
     plt = _pyplot()
+    log_scale = chart_log_scale(results)
     panels: list[tuple[str, str | None]] = []
     for r in results.values():
         for p in (r or {}).get("points", []):
@@ -283,8 +299,10 @@ def robustness_chart(results: dict[str, dict[str, Any] | None], out: Path) -> No
             ax.plot(xs, ys, marker="o", label=LABELS.get(variant, variant))
         ax.set_title(f"{kind.replace('_', ' ')}" + (f" ({axis})" if axis else ""))
         ax.set_xlabel(unit)
-        ax.set_ylabel("test RMSE [deg]")
-        ax.grid(alpha=0.3)
+        ax.set_ylabel("test RMSE [deg]" + (", log scale" if log_scale else ""))
+        if log_scale:
+            ax.set_yscale("log")
+        ax.grid(alpha=0.3, which="both" if log_scale else "major")
     for ax in list(axes.flat)[len(panels) :]:
         ax.axis("off")
     if panels:

@@ -306,3 +306,24 @@ def test_robustness_without_a_trained_row_is_one_clear_error(mini, tmp_path, cap
     err = capsys.readouterr().err
     assert "no trained model here" in err and "models/cmx" in err
     assert not (root / "metrics").exists()
+
+
+def test_robustness_chart_goes_log_when_a_row_diverges(tmp_path) -> None:
+    from steerfuse.report_studies import chart_log_scale, robustness_chart
+
+    def result(*rmse):
+        kinds = [("none", None, 0.0), ("rotation", "yaw", 5.0)]
+        return {
+            "points": [
+                {"perturbation": f"{k}-{m}", "kind": k, "axis": a, "magnitude": m, "unit": "deg",
+                 "rmse": v, "mae": v, "eva": None}
+                for (k, a, m), v in zip(kinds, rmse, strict=True)
+            ]
+        }  # fmt: skip
+
+    close = {"ours": result(1.0, 2.0), "cmx": result(1.5, 9.0)}
+    assert not chart_log_scale(close)
+    assert chart_log_scale({**close, "renet": result(28.0, None)})
+    assert not chart_log_scale({"ours": None, "cmx": result(None, None)})
+    robustness_chart({**close, "renet": result(28.0, None)}, tmp_path / "chart.png")
+    assert (tmp_path / "chart.png").read_bytes()[:4] == b"\x89PNG"
