@@ -21,9 +21,9 @@ tracking:
 # The study's own recipe, shared by its runs (about 3 minutes a run on 2 cores): every
 # training pair for 6 epochs, no dropout, learning rate 3e-4. Under the paper's 0.75 dropout
 # a few hundred CPU steps only learn the mean angle (profiles/bench.yaml), and every rank
-# would tie. At the main pipeline's 1e-3, r = 16 on the default data trained (loss 50 -> 5)
-# but its eval-mode predictions on the validation bags blew up from epoch 2 on (val RMSE
-# 97-356 deg; best epoch 1, test 6.07 deg, EVA 0); at 3e-4: best epoch 4, test 2.44, EVA
+# would tie. At the main pipeline's 1e-3, r = 16 on the default data trained (loss 38 -> 4.5)
+# but its eval-mode predictions on the validation pairs blew up from epoch 2 on (val RMSE
+# 21-290 deg; best epoch 1, test 6.07 deg, EVA 0); at 3e-4: best epoch 4, test 2.44, EVA
 # 0.83 (measured once, seed 0). BN statistics re-estimated before validation
 # (train.bn_recalibration_pairs) made it worse (val 178-2475 deg).
 model:
