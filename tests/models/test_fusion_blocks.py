@@ -267,3 +267,30 @@ def test_conv_gru_skips_its_orthogonal_init_only_while_weights_are_loaded():
     loaded.load_state_dict(fresh.state_dict())
     x, h = torch.randn(1, 8, 2, 2), torch.randn(1, 8, 2, 2)
     torch.testing.assert_close(loaded(x, h), fresh(x, h))
+
+
+def test_the_lightning_module_runs_its_network_with_centre_taps_the_bare_network_dense():
+    # validation, evaluate and robustness go through SteeringModule; export and the FLOP
+    # count run the bare network, so only the module enters centre_tap_inference()
+    from steerfuse.config import ModelParams, TrainParams
+    from steerfuse.models.fusion import ramnet
+    from steerfuse.preprocess.normalise import NormStats
+    from steerfuse.training.module import SteeringModule
+
+    stats = NormStats(0.5, 0.25, (1.0, 2.0, 0.5), (0.5, 1.0, 0.25), (0, 1))
+    module = SteeringModule.create("lidar", ModelParams(), TrainParams(), stats).eval()
+    seen = []
+    network_forward = module.network.forward
+
+    def recording(depth, events):
+        seen.append(ramnet._centre_tap_inference > 0)
+        return network_forward(depth, events)
+
+    module.network.forward = recording
+    depth, events = torch.randn(2, 2, 65, 87), torch.randn(2, 3, 65, 87)
+    batch = {"depth": depth, "events": events, "steering": torch.zeros(2)}
+    with torch.no_grad():
+        module(depth, events)
+        module.validation_step(batch, 0)
+        module.network(depth, events)
+    assert seen == [True, True, False]

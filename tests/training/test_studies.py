@@ -225,26 +225,35 @@ def test_robustness_grid_results_and_the_unperturbed_point_is_evaluate(robust, m
         assert none[key] == pytest.approx(evaluated[key], rel=1e-5, abs=1e-6)
 
 
-def test_perturbations_change_what_the_model_sees(robust, mini) -> None:
-    """Event dropout 1 = every window empty: the result equals a forward pass on zero events."""
+def _reference_rmse(root: Path, test, indices, *, empty_events: bool = False) -> float:
+    """RMSE of the trained `ours` on test pairs `indices`, by one plain forward pass."""
     from steerfuse.preprocess.normalise import normalise_pair
 
-    root, _ = robust
-    res = {p["perturbation"]: p for p in json.loads(
-        (root / "metrics" / "robustness" / "ours.json").read_text())["points"]}  # fmt: skip
     trained = load_trained(root / "models" / "ours")
-    test = open_dataset(mini.dataset, "test")
     pairs = [
-        normalise_pair(test[i]["depth"], np.zeros_like(test[i]["events"]), trained.stats)
-        for i in range(len(test))
+        normalise_pair(
+            test[i]["depth"],
+            np.zeros_like(test[i]["events"]) if empty_events else test[i]["events"],
+            trained.stats,
+        )
+        for i in indices
     ]
     with torch.inference_mode():
         pred = trained.module(
             torch.from_numpy(np.stack([p[0] for p in pairs])),
             torch.from_numpy(np.stack([p[1] for p in pairs])),
         ).numpy()
-    truth = np.array([test[i]["steering"] for i in range(len(test))])
-    rmse = float(np.sqrt(np.mean((truth - pred) ** 2)))
+    truth = np.array([test[int(i)]["steering"] for i in indices])
+    return float(np.sqrt(np.mean((truth - pred) ** 2)))
+
+
+def test_perturbations_change_what_the_model_sees(robust, mini) -> None:
+    """Event dropout 1 = every window empty: the result equals a forward pass on zero events."""
+    root, _ = robust
+    res = {p["perturbation"]: p for p in json.loads(
+        (root / "metrics" / "robustness" / "ours.json").read_text())["points"]}  # fmt: skip
+    test = open_dataset(mini.dataset, "test")
+    rmse = _reference_rmse(root, test, range(len(test)), empty_events=True)
     assert res["event_dropout-1"]["rmse"] == pytest.approx(rmse, rel=1e-4)
     assert res["rotation-yaw-5"]["rmse"] != res["none"]["rmse"]
 
@@ -252,7 +261,6 @@ def test_perturbations_change_what_the_model_sees(robust, mini) -> None:
 def test_robustness_on_an_evenly_spaced_subset_of_the_test_pairs(robust, mini, tmp_path) -> None:
     from dataclasses import replace
 
-    from steerfuse.preprocess.normalise import normalise_pair
     from steerfuse.training.robustness import evaluate_robustness
 
     root, params_file = robust
@@ -268,17 +276,9 @@ def test_robustness_on_an_evenly_spaced_subset_of_the_test_pairs(robust, mini, t
     assert len(test) > 3
     assert res["test_pairs"] == 3 and res["test_pairs_in_split"] == len(test)
     picked = np.linspace(0, len(test) - 1, 3).round().astype(int)
-    trained = load_trained(root / "models" / "ours")
-    pairs = [normalise_pair(test[i]["depth"], test[i]["events"], trained.stats) for i in picked]
-    with torch.inference_mode():
-        pred = trained.module(
-            torch.from_numpy(np.stack([p[0] for p in pairs])),
-            torch.from_numpy(np.stack([p[1] for p in pairs])),
-        ).numpy()
-    truth = np.array([test[int(i)]["steering"] for i in picked])
     none = res["points"][0]
     assert none["perturbation"] == "none"
-    assert none["rmse"] == pytest.approx(float(np.sqrt(np.mean((truth - pred) ** 2))), rel=1e-4)
+    assert none["rmse"] == pytest.approx(_reference_rmse(root, test, picked), rel=1e-4)
 
 
 def test_robustness_report_and_mlflow(robust) -> None:

@@ -15,7 +15,6 @@ from steerfuse import tracking
 from steerfuse.atomic import atomic_path
 from steerfuse.config import Params
 from steerfuse.errors import SteerfuseError
-from steerfuse.models.fusion.ramnet import centre_tap_inference
 from steerfuse.training.checkpoint import load_trained
 from steerfuse.training.data import PairsDataModule
 from steerfuse.training.fit import apply_compute, check_variant, dataset_info
@@ -52,8 +51,7 @@ def predict_split(params: Params, trained, datamodule: PairsDataModule, split: s
         enable_checkpointing=False,
     )
     loader = datamodule.loader(split)
-    with centre_tap_inference():
-        batches = trainer.predict(trained.module, dataloaders=loader)
+    batches = trainer.predict(trained.module, dataloaders=loader)
     prediction = torch.cat([b["prediction"] for b in batches])
     truth = torch.cat([b["steering"] for b in batches])
     t_ns = torch.cat([b["t_ns"] for b in batches])

@@ -22,7 +22,6 @@ from steerfuse.atomic import atomic_path, write_text_atomic
 from steerfuse.config import Params
 from steerfuse.config.train import ComputeParams
 from steerfuse.errors import SteerfuseError
-from steerfuse.models.fusion.ramnet import centre_tap_inference
 from steerfuse.preprocess.normalise import NormStats
 from steerfuse.training.data import PairsDataModule, dataset_stats, open_split
 from steerfuse.training.module import SteeringModule
@@ -267,10 +266,7 @@ def train_variant(
         if last_ckpt is not None and rank == 0:
             print(f"[{name}] resuming from {last_ckpt}", flush=True)
         trainer = _trainer(params, resume, everything, bar)
-        with centre_tap_inference():  # validation: RAMNet's gates on 1x1 maps, exactly
-            trainer.fit(
-                module, datamodule=datamodule, ckpt_path=str(last_ckpt) if last_ckpt else None
-            )
+        trainer.fit(module, datamodule=datamodule, ckpt_path=str(last_ckpt) if last_ckpt else None)
         if not trainer.is_global_zero:
             return None
         if not resume.best.is_file():

@@ -13,6 +13,8 @@ from torch import Tensor
 from steerfuse.config import ModelParams, TrainParams
 from steerfuse.config.loader import from_mapping
 from steerfuse.config.train import OptimiserParams
+from steerfuse.models.fusion.ramnet import centre_tap_inference
+from steerfuse.models.network import NetworkOutput
 from steerfuse.preprocess.normalise import NormStats
 from steerfuse.training.augment import random_flip
 from steerfuse.training.batchnorm import recalibrate_batchnorm, set_batchnorm_momentum
@@ -81,8 +83,15 @@ class SteeringModule(pl.LightningModule):
             event_channels=stats.event_channels,
         )
 
+    def _network_output(self, depth: Tensor, events: Tensor) -> NetworkOutput:
+        # training, validation, evaluate and the robustness study all pass here: RAMNet's
+        # gates on 1x1 maps from their centre taps (exact); export and the FLOP count take
+        # `self.network` or a fresh network, and stay dense
+        with centre_tap_inference():
+            return self.network(depth, events)
+
     def forward(self, depth: Tensor, events: Tensor) -> Tensor:
-        return self.network(depth, events).prediction
+        return self._network_output(depth, events).prediction
 
     # --- training -------------------------------------------------------------------------
     def on_train_epoch_start(self) -> None:
@@ -96,7 +105,7 @@ class SteeringModule(pl.LightningModule):
             depth, events, target = random_flip(
                 depth, events, target, self.train_params.flip_p, self._flip_generator
             )
-        out = self.network(depth, events)
+        out = self._network_output(depth, events)
         terms = steering_loss(
             out.prediction, target, out.f_D, out.f_E, out.f_S, self.train_params.kl_weight
         )

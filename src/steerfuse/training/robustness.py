@@ -22,7 +22,6 @@ from steerfuse.atomic import atomic_path
 from steerfuse.config import Params
 from steerfuse.data.perturb import PerturbedDataset, robustness_grid
 from steerfuse.errors import SteerfuseError
-from steerfuse.models.fusion.ramnet import centre_tap_inference
 from steerfuse.training.data import NormalisedPairs, evenly_spaced, open_split
 from steerfuse.training.evaluate import compute_metrics, open_trained
 
@@ -37,10 +36,9 @@ def results_file(params: Params, variant: str, root: str | Path = ".") -> Path:
 def predict(network: torch.nn.Module, loader: DataLoader) -> tuple[torch.Tensor, torch.Tensor]:
     """(prediction, truth) over `loader`, in order."""
     predictions, truths = [], []
-    with centre_tap_inference():
-        for batch in loader:
-            predictions.append(network(batch["depth"], batch["events"]).float())
-            truths.append(batch["steering"].float())
+    for batch in loader:
+        predictions.append(network(batch["depth"], batch["events"]).float())
+        truths.append(batch["steering"].float())
     return torch.cat(predictions), torch.cat(truths)
 
 

@@ -7,9 +7,9 @@ the original's and is counted as such.
 Training on 1x1 maps convolves with the centre taps alone: the same outputs, and the same
 gradients (the other taps' are exactly zero: they only ever meet zero padding), without
 the 25x im2col work that made one CPU training step ~4 s. Evaluation does the same inside
-`centre_tap_inference()` (validation, `steerfuse evaluate`, the robustness study); export,
-its parity reference and the FLOP count keep the dense convolution, so the exported graph
-and the counts are the original's.
+`centre_tap_inference()`, which `SteeringModule` enters (validation, `steerfuse evaluate`,
+the robustness study); export, its parity reference and the FLOP count run the bare
+network, dense, so the exported graph and the counts are the original's.
 """
 
 from __future__ import annotations
