@@ -7,6 +7,10 @@ Never imports torch, Lightning, MLflow or onnx (a test enforces it). Public API:
   `model_inputs`, `infer` for callers that keep state between scans.
 - `Preprocessing`, `read_metadata`: the model's metadata record (runtime/metadata.py).
 - `EventBuffer`: raw events held until their window is taken.
+- `steerfuse.runtime.stream.SteeringCore`: the transport-free core (scans and event packets in,
+  message by message with explicit times; steering or stop commands out; watchdog, latency)
+  that `steerfuse run`, `steerfuse node` (ROS 1) and a closed-loop simulator share;
+  `steerfuse.runtime.live.LiveDecoder`: raw live message bytes -> its inputs, sensor checks.
 - `steerfuse.runtime.replay.replay_bag(runner, bag, params)`: a recording through the runner
   (`steerfuse run`; imported on demand, it pulls in the bag reader).
 - `steerfuse.runtime.bench.benchmark(runner, ...)`: `steerfuse bench runtime`.

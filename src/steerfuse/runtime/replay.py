@@ -3,7 +3,8 @@
 The bag is read and paired by extraction's own code (`open_bag`, `plan_bag`: topics, scan
 stamps, cleansed pairs and their recorded steering; the event decoder). The runner then gets
 what the car would hand it: each scan's ranges as it arrives, and the raw events of each
-window [t_k, t_k+1). A window is taken once the bag clock is `pairing.reorder_horizon_s` past
+window [t_k, t_k+1), through the same transport-free core as the ROS node
+(`runtime/stream.py`). A window is taken once the bag clock is `pairing.reorder_horizon_s` past
 its end, as extraction closes it, so a replay sees exactly the pairs of the dataset.
 """
 
@@ -26,9 +27,9 @@ from steerfuse.data.extract import EventSource
 from steerfuse.data.plan import BagPlan, plan_bag
 from steerfuse.errors import SteerfuseError
 from steerfuse.preprocess.events import EventFrameSpec
-from steerfuse.runtime.buffer import EventBuffer
 from steerfuse.runtime.metadata import Preprocessing
 from steerfuse.runtime.runner import SteeringRunner
+from steerfuse.runtime.stream import Command, SteeringCore
 
 
 @dataclass
@@ -180,53 +181,42 @@ def replay_bag(
         scan_topic, ev_topic = plan.topics.roles["scan"], plan.topics.roles["events"]
         assert scan_topic is not None and ev_topic is not None
         kept = [int(k) for k in plan.kept]
-        needed = set(kept) | {k + 1 for k in kept}
         stamps = plan.scan_stamps
-        horizon = round(params.extract.pairing.reorder_horizon_s * 1e9)
         source = EventSource(plan)
-        buffer = EventBuffer()
-        depth: dict[int, np.ndarray] = {}
-        depth_ms: dict[int, float] = {}
+        # the bag clock in the scans' clock is the core's clock: a pair closes once it is
+        # `reorder_horizon_s` past the pair's second stamp, as extraction closes it
+        core = SteeringCore(runner, horizon_s=params.extract.pairing.reorder_horizon_s, pairs=kept)
         result = ReplayResult()
         model_ms: list[float] = []
         latency_ms: list[float] = []
-        nxt = 0
+
+        def emit(commands: list[Command]) -> None:
+            for cmd in commands:
+                k = cmd.pair
+                assert k is not None and cmd.stamp_ns is not None
+                model_ms.append(cmd.model_ms)
+                latency_ms.append(cmd.compute_ms)
+                result.rows.append(
+                    {
+                        "pair": k,
+                        "t_ns": cmd.stamp_ns,
+                        "t_s": round((cmd.stamp_ns - int(stamps[0])) / 1e9, 6),
+                        "events": cmd.events,
+                        "recorded_deg": float(plan.targets_deg[k]),
+                        "predicted_deg": cmd.steering_deg,
+                        "latency_ms": round(cmd.compute_ms, 4),
+                    }
+                )
+
         j = -1
-
-        def emit(k: int) -> None:
-            t0, t1 = int(stamps[k]), int(stamps[k + 1])
-            x, y, p, t = buffer.take(t0, t1)
-            a = time.perf_counter()
-            frame = runner.event_frame(x, y, p, t, t0, t1)
-            d, e = runner.model_inputs(depth[k], depth[k + 1], frame)
-            b = time.perf_counter()
-            predicted = float(runner.infer(d, e)[0])
-            c = time.perf_counter()
-            model_ms.append((c - b) * 1e3)
-            latency_ms.append(depth_ms[k + 1] + (c - a) * 1e3)
-            result.rows.append(
-                {
-                    "pair": k,
-                    "t_ns": t1,
-                    "t_s": round((t1 - int(stamps[0])) / 1e9, 6),
-                    "events": len(t),
-                    "recorded_deg": float(plan.targets_deg[k]),
-                    "predicted_deg": predicted,
-                    "latency_ms": round(latency_ms[-1], 4),
-                }
-            )
-            for old in [s for s in depth if s <= k]:
-                del depth[old]
-
         for topic, time_ns, raw in bag.messages([scan_topic, ev_topic]):
             if topic == scan_topic:
                 j += 1
-                if j in needed:
+                ranges = None
+                if core.needs_scan(j):
                     msg = bag.deserialize(raw, T.LASER_SCAN, topic=topic, time_ns=time_ns)
                     ranges = np.asarray(msg.ranges, np.float32)
-                    a = time.perf_counter()
-                    depth[j] = runner.depth_map(ranges)
-                    depth_ms[j] = (time.perf_counter() - a) * 1e3
+                core.feed_scan(int(stamps[j]), ranges, int(stamps[j]))
             else:
                 try:
                     ev = source.decode(raw)
@@ -234,21 +224,16 @@ def replay_bag(
                     raise SteerfuseError(
                         str(exc), file=str(path), topic=topic, time_ns=time_ns
                     ) from None
-                buffer.add(ev.x, ev.y, ev.polarity, ev.t_ns)
-            limit = time_ns - plan.clock_offset_ns - horizon
-            while nxt < len(kept) and stamps[kept[nxt] + 1] <= limit and kept[nxt] + 1 in depth:
-                emit(kept[nxt])
-                nxt += 1
-        while nxt < len(kept):
-            k = kept[nxt]
-            if k not in depth or k + 1 not in depth:
-                raise SteerfuseError(
-                    f"pair {k} lacks a scan in the second pass (bag changed?)",
-                    file=str(path),
-                    topic=scan_topic,
-                )
-            emit(k)
-            nxt += 1
+                core.feed_events(ev.x, ev.y, ev.polarity, ev.t_ns, time_ns - plan.clock_offset_ns)
+            emit(core.poll(time_ns - plan.clock_offset_ns))
+        emit(core.flush())
+        if len(result.rows) != len(kept):
+            missing = sorted(set(kept) - {r["pair"] for r in result.rows})
+            raise SteerfuseError(
+                f"pair {missing[0]} lacks a scan in the second pass (bag changed?)",
+                file=str(path),
+                topic=scan_topic,
+            )
 
     recorded = np.asarray([r["recorded_deg"] for r in result.rows])
     predicted = np.asarray([r["predicted_deg"] for r in result.rows])
@@ -266,7 +251,7 @@ def replay_bag(
         "latency_ms_p99": _percentile(latency_ms, 99),
         "model_ms_p50": _percentile(model_ms, 50),
         "end_to_end_fps": 1e3 / mean_latency if latency_ms else None,
-        "late_events": buffer.late,
+        "late_events": core.buffer.late,
         "notes": list(plan.notes),
         "seconds": round(time.perf_counter() - started, 3),
     }

@@ -1,0 +1,291 @@
+"""The transport-free steering core: scans and event packets in, steering or stop commands out.
+
+Shared by `steerfuse run` (a bag read in order), the ROS node (rospy callbacks) and a
+closed-loop simulator: each hands it messages one at a time with explicit times and polls
+for commands; nothing here knows about ROS, files or threads.
+
+- Every scan is turned into its depth map as it arrives (the runner's own preprocessing).
+- The events of the window [stamp_k, stamp_k+1) of a scan pair are buffered
+  (`EventBuffer`); the pair closes once `horizon_s` has passed since scan k+1 arrived (the
+  extraction's rule, so a replay sees the dataset's windows), or, with `close_on_events`,
+  as soon as an event at or after stamp_k+1 has been received: the camera has passed the
+  window's end, so a live car does not wait out the horizon.
+- A closed pair is predicted (event frame, normalisation, onnxruntime) into a `Command`.
+- Safety: a watchdog turns silence on either stream longer than `watchdog_timeout_s`
+  (integer nanoseconds of the caller's clock), or a non-finite prediction, into a stop command; steering
+  resumes once both streams are fresh again.
+- Bookkeeping: compute time per pair and, once the caller reports a command published,
+  latency from the scan's arrival, p50/p99 and misses of `deadline_s`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Collection
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from steerfuse.runtime.buffer import EventBuffer
+from steerfuse.runtime.runner import SteeringRunner
+
+
+@dataclass(frozen=True)
+class Command:
+    """What to send to the car: a steering command for a pair, or a stop."""
+
+    kind: Literal["steer", "stop"]
+    steering_deg: float  # positive = left; 0 for a stop
+    pair: int | None = None  # index of the pair's first scan (steer only)
+    stamp_ns: int | None = None  # stamp of the pair's second scan (steer only)
+    scan_arrival_ns: int | None = None  # when that scan arrived (caller's clock)
+    events: int = 0  # events in the window
+    compute_ms: float = 0.0  # depth map of the second scan + frame + inference
+    model_ms: float = 0.0  # onnxruntime alone
+    reason: str = ""  # why a stop, e.g. "no scan for 0.12 s"
+    first: bool = False  # first stop of a stall (say it once)
+
+    @property
+    def steering_rad(self) -> float:
+        return math.radians(self.steering_deg)
+
+
+@dataclass
+class LatencyStats:
+    """Scan arrival -> command publication, in milliseconds, against a deadline."""
+
+    deadline_ms: float
+    latency_ms: list[float] = field(default_factory=list)
+    compute_ms: list[float] = field(default_factory=list)
+    misses: int = 0
+
+    def add(self, latency_ms: float, compute_ms: float) -> None:
+        self.latency_ms.append(latency_ms)
+        self.compute_ms.append(compute_ms)
+        self.misses += latency_ms > self.deadline_ms
+
+    def summary(self) -> dict[str, float | int | None]:
+        def pct(values: list[float], q: float) -> float | None:
+            return round(float(np.percentile(values, q)), 4) if values else None
+
+        return {
+            "published": len(self.latency_ms),
+            "latency_ms_p50": pct(self.latency_ms, 50),
+            "latency_ms_p99": pct(self.latency_ms, 99),
+            "latency_ms_max": pct(self.latency_ms, 100),
+            "compute_ms_p50": pct(self.compute_ms, 50),
+            "compute_ms_p99": pct(self.compute_ms, 99),
+            "deadline_ms": self.deadline_ms,
+            "deadline_misses": self.misses,
+        }
+
+
+@dataclass
+class _Scan:
+    stamp_ns: int
+    arrival_ns: int
+    depth: np.ndarray | None
+    depth_ms: float
+
+
+class SteeringCore:
+    """Feed scans (`feed_scan`) and events (`feed_events`), then `poll(now)` for commands.
+
+    `pairs`: indices k of the pairs (k, k+1) to answer (default: every consecutive pair);
+    scans that belong to none are counted but not preprocessed. `watchdog_timeout_s` None
+    turns the watchdog off (a replay, whose clock is the bag's).
+    """
+
+    def __init__(
+        self,
+        runner: SteeringRunner,
+        *,
+        horizon_s: float,
+        close_on_events: bool = False,
+        watchdog_timeout_s: float | None = None,
+        deadline_s: float = 0.025,
+        pairs: Collection[int] | None = None,
+    ) -> None:
+        if horizon_s < 0:
+            raise ValueError("horizon_s must not be negative")
+        if watchdog_timeout_s is not None and watchdog_timeout_s <= 0:
+            raise ValueError("watchdog_timeout_s must be positive")
+        self.runner = runner
+        self.horizon_ns = round(horizon_s * 1e9)
+        self.close_on_events = close_on_events
+        self.timeout_ns = None if watchdog_timeout_s is None else round(watchdog_timeout_s * 1e9)
+        self.pairs = None if pairs is None else frozenset(int(k) for k in pairs)
+        self.buffer = EventBuffer()
+        self.stats = LatencyStats(deadline_ms=deadline_s * 1e3)
+        self.scans = 0  # scans received (index of the next one)
+        self.answered = 0
+        self.stops = 0
+        self.suppressed = 0  # pairs closed while stopped (not sent)
+        self._scans: dict[int, _Scan] = {}
+        self._next_pair = 0  # pairs close in order
+        self._event_watermark = -(2**62)  # latest event time received
+        self._last_scan_ns: int | None = None
+        self._last_events_ns: int | None = None
+        self._stalled: str | None = None
+        self._last_stop_ns: int | None = None
+        self._bad_prediction = False
+
+    # -- input ------------------------------------------------------------------------------
+    def _wanted(self, k: int) -> bool:
+        return self.pairs is None or k in self.pairs
+
+    def needs_scan(self, j: int) -> bool:
+        """Whether scan number `j` belongs to a wanted pair (else its ranges may be None)."""
+        return self._wanted(j) or self._wanted(j - 1)
+
+    def feed_scan(self, stamp_ns: int, ranges: np.ndarray | None, arrival_ns: int) -> int:
+        """One scan (header stamp, ranges in metres, arrival in ns on the caller's
+        monotonic clock); its index.
+
+        `ranges` may be None for a scan that belongs to no wanted pair.
+        """
+        j = self.scans
+        self.scans += 1
+        self._last_scan_ns = arrival_ns
+        depth, depth_ms = None, 0.0
+        if self.needs_scan(j):
+            if ranges is None:
+                raise ValueError(f"scan {j} belongs to a wanted pair but has no ranges")
+            a = time.perf_counter()
+            depth = self.runner.depth_map(ranges)
+            depth_ms = (time.perf_counter() - a) * 1e3
+        self._scans[j] = _Scan(int(stamp_ns), int(arrival_ns), depth, depth_ms)
+        return j
+
+    def feed_events(
+        self,
+        x: np.ndarray,
+        y: np.ndarray,
+        polarity: np.ndarray,
+        t_ns: np.ndarray,
+        arrival_ns: int,
+    ) -> None:
+        """One decoded event packet (its arrival on the caller's clock)."""
+        self._last_events_ns = arrival_ns
+        if len(t_ns):
+            self._event_watermark = max(self._event_watermark, int(t_ns.max()))
+        self.buffer.add(x, y, polarity, t_ns)
+
+    # -- output -----------------------------------------------------------------------------
+    def _ready(self, k: int, now_ns: int | None) -> bool:
+        second = self._scans.get(k + 1)
+        if second is None:
+            return False
+        if now_ns is None:  # flush
+            return True
+        if self.close_on_events and self._event_watermark >= second.stamp_ns:
+            return True
+        return now_ns - second.arrival_ns >= self.horizon_ns
+
+    def _predict(self, k: int) -> Command:
+        s0, s1 = self._scans[k], self._scans[k + 1]
+        x, y, p, t = self.buffer.take(s0.stamp_ns, s1.stamp_ns)
+        assert s0.depth is not None and s1.depth is not None
+        a = time.perf_counter()
+        frame = self.runner.event_frame(x, y, p, t, s0.stamp_ns, s1.stamp_ns)
+        d, e = self.runner.model_inputs(s0.depth, s1.depth, frame)
+        b = time.perf_counter()
+        deg = float(self.runner.infer(d, e)[0])
+        c = time.perf_counter()
+        return Command(
+            "steer",
+            deg,
+            pair=k,
+            stamp_ns=s1.stamp_ns,
+            scan_arrival_ns=s1.arrival_ns,
+            events=len(t),
+            compute_ms=s1.depth_ms + (c - a) * 1e3,
+            model_ms=(c - b) * 1e3,
+        )
+
+    def _close_pairs(self, now_ns: int | None) -> list[Command]:
+        out: list[Command] = []
+        while self._ready(self._next_pair, now_ns):
+            k = self._next_pair
+            self._next_pair += 1
+            if self._wanted(k):
+                out.append(self._predict(k))
+            del self._scans[k]
+        return out
+
+    def _silence(self, now_ns: int) -> str | None:
+        if self.timeout_ns is None or self._last_scan_ns is None:
+            return None  # not armed before the first scan
+        gap = now_ns - self._last_scan_ns
+        if gap > self.timeout_ns:
+            return f"no scan for {gap / 1e9:.3f} s"
+        if self._last_events_ns is None:
+            return None
+        gap = now_ns - self._last_events_ns
+        if gap > self.timeout_ns:
+            return f"no events for {gap / 1e9:.3f} s"
+        return None
+
+    def _stop(self, now_ns: int, reason: str, first: bool) -> Command:
+        self.stops += 1
+        self._last_stop_ns = now_ns
+        return Command("stop", 0.0, reason=reason, first=first)
+
+    def poll(self, now_ns: int) -> list[Command]:
+        """Commands due at `now_ns`: steering for every pair that closed, or a stop.
+
+        While stopped, a stop is repeated every `watchdog_timeout_s`; pairs closed then are
+        counted in `suppressed` and not sent.
+        """
+        out: list[Command] = []
+        for cmd in self._close_pairs(now_ns):
+            if not math.isfinite(cmd.steering_deg):
+                out.append(
+                    self._stop(now_ns, "prediction is not finite", first=not self._bad_prediction)
+                )
+                self._bad_prediction = True
+                continue
+            self._bad_prediction = False
+            out.append(cmd)
+        silence = self._silence(now_ns)
+        if silence is not None:
+            suppressed = [c for c in out if c.kind == "steer"]
+            self.suppressed += len(suppressed)
+            out = [c for c in out if c.kind == "stop"]
+            first = self._stalled is None
+            self._stalled = silence
+            last = self._last_stop_ns
+            if first or last is None or now_ns - last >= (self.timeout_ns or 0):
+                out.append(self._stop(now_ns, silence, first=first))
+        else:
+            self._stalled = None
+        self.answered += sum(c.kind == "steer" for c in out)
+        return out
+
+    def flush(self) -> list[Command]:
+        """Close every pair whose two scans are in (end of a recording); no watchdog."""
+        out = self._close_pairs(None)
+        self.answered += len(out)
+        return out
+
+    def published(self, cmd: Command, now_ns: int) -> None:
+        """Record that `cmd` went out at `now_ns` (the scan-arrival clock): its latency."""
+        if cmd.kind == "steer" and cmd.scan_arrival_ns is not None:
+            self.stats.add((now_ns - cmd.scan_arrival_ns) / 1e6, cmd.compute_ms)
+
+    @property
+    def stalled(self) -> str | None:
+        """Why the car is being stopped now, or None."""
+        return self._stalled
+
+    def summary(self) -> dict[str, float | int | None]:
+        return {
+            "scans": self.scans,
+            "answered": self.answered,
+            "stops": self.stops,
+            "suppressed": self.suppressed,
+            "late_events": self.buffer.late,
+            **self.stats.summary(),
+        }
