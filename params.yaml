@@ -241,6 +241,25 @@ runtime:
   bench_events_per_window: 50000  # synthetic events in one 25 ms window (DAVIS346 ~2 M ev/s)
   torch_eager: true           # PyTorch eager beside onnxruntime when torch is installed
 
+# --- node: `steerfuse node`, the ROS 1 node on the car (steerfuse/config/node.py); every key
+# can be overridden by the ROS private parameter of the same name (~speed_m_s, ...)
+node:
+  scan_topic: /scan                 # sensor_msgs/LaserScan
+  events_topic: /dvs/events         # dvs_msgs/EventArray or event_camera_msgs/EventPacket (evt3)
+  command_topic: /vesc/high_level/ackermann_cmd_mux/input/nav_1  # AckermannDriveStamped
+  speed_topic: ""                   # std_msgs/Float64 in m/s; empty = always speed_m_s
+  speed_m_s: 1.0
+  max_speed_m_s: 3.0                # a speed topic's value is clipped to [0, this]
+  max_steering_deg: 24.0            # steering clipped to +-this
+  frame_id: base_link
+  watchdog_timeout_s: 0.1           # no scan or no events for longer: stop (speed 0, steering 0)
+  deadline_s: 0.025                 # scan arrival -> command publication (40 Hz scan period)
+  window_timeout_s: 0.05            # a pair closes when an event past its end arrives, or after this
+  poll_hz: 200.0                    # watchdog / window-timeout checks per second
+  diagnostics_topic: /steerfuse/diagnostics  # diagnostic_msgs/DiagnosticArray
+  diagnostics_hz: 1.0
+  startup_timeout_s: 10.0           # no scan or no events within this after start: fail
+
 # --- train / tracking: training, evaluation and MLflow (steerfuse/config/train.py)
 # Default = a CPU smoke profile: the whole `dvc repro` in minutes on 2 cores. Meaningful
 # Table I numbers: profiles/bench.yaml (CPU, ~2 h) or profiles/paper.yaml (GPU, the paper's).

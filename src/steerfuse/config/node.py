@@ -1,0 +1,50 @@
+"""The ROS node on the car (the `node:` section): topics, speed, limits, safety and deadline.
+
+Every field can be overridden at launch by the ROS private parameter of the same name
+(`~speed_m_s`, `~watchdog_timeout_s`, ...), as ROS users expect.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class NodeParams:
+    """`steerfuse node`: what it subscribes to, what it publishes, when it stops the car."""
+
+    scan_topic: str = "/scan"  # sensor_msgs/LaserScan
+    events_topic: str = "/dvs/events"  # dvs_msgs/EventArray or event_camera_msgs/EventPacket
+    # ackermann_msgs/AckermannDriveStamped, on the input of the car's mux
+    command_topic: str = "/vesc/high_level/ackermann_cmd_mux/input/nav_1"
+    speed_topic: str = ""  # std_msgs/Float64 speed in m/s; empty = always `speed_m_s`
+    speed_m_s: float = 1.0
+    max_speed_m_s: float = 3.0  # a speed topic's value is clipped to [0, this]
+    max_steering_deg: float = 24.0  # commands are clipped to +-this (the car's servo range)
+    frame_id: str = "base_link"
+    watchdog_timeout_s: float = 0.1  # silence on scans or events longer than this: stop
+    deadline_s: float = 0.025  # scan arrival -> command publication (the 40 Hz scan period)
+    # a pair closes once an event past its end arrived, or this long after its second scan
+    window_timeout_s: float = 0.05
+    poll_hz: float = 200.0  # watchdog and window-timeout checks per second
+    diagnostics_topic: str = "/steerfuse/diagnostics"  # diagnostic_msgs/DiagnosticArray
+    diagnostics_hz: float = 1.0
+    startup_timeout_s: float = 10.0  # wait this long for the first scan and events, else fail
+
+    def __post_init__(self) -> None:
+        for name in ("scan_topic", "events_topic", "command_topic", "diagnostics_topic"):
+            if not getattr(self, name).startswith("/"):
+                raise ValueError(
+                    f"{name} must be an absolute topic name, got {getattr(self, name)!r}"
+                )
+        if self.speed_topic and not self.speed_topic.startswith("/"):
+            raise ValueError(f"speed_topic must be empty or absolute, got {self.speed_topic!r}")
+        if not 0 <= self.speed_m_s <= self.max_speed_m_s:
+            raise ValueError("speed_m_s must be within 0..max_speed_m_s")
+        if self.max_steering_deg <= 0:
+            raise ValueError("max_steering_deg must be positive")
+        for name in ("watchdog_timeout_s", "deadline_s", "poll_hz", "diagnostics_hz"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"{name} must be positive")
+        if self.window_timeout_s < 0 or self.startup_timeout_s <= 0:
+            raise ValueError("window_timeout_s must be >= 0 and startup_timeout_s positive")
