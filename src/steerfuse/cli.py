@@ -38,6 +38,7 @@ COMMANDS: dict[str, tuple[str, str] | dict[str, tuple[str, str]]] = {
         "run",
         "replay a bag through an exported model: predictions beside the recorded steering",
     ),
+    "node": ("node", "the ROS 1 node on the car: steer from the live scan and event topics"),
     "bench": {
         "simulate": (
             "bench_simulate",

@@ -1,0 +1,21 @@
+<!--
+  The steering node on the car:
+    roslaunch steerfuse_ros steerfuse.launch model:=/home/car/ours.onnx
+  Topics, speed, limits and the watchdog come from the params file's `node:` section; any of
+  them can be overridden here as a private parameter (uncomment below) or with a remap.
+-->
+<launch>
+  <arg name="model" doc="an exported steerfuse .onnx model" />
+  <arg name="params" default="" doc="a params.yaml with a node: section (default: the built-in defaults)" />
+  <arg name="threads" default="0" doc="onnxruntime threads (0 = all cores)" />
+
+  <node pkg="steerfuse_ros" type="steerfuse_node" name="steerfuse" output="screen" required="true"
+        args="--model $(arg model) --params $(arg params) --threads $(arg threads)">
+    <!-- <param name="speed_m_s" value="1.5" type="double" /> -->
+    <!-- <param name="scan_topic" value="/scan" /> -->
+    <!-- <param name="events_topic" value="/dvs/events" /> -->
+    <!-- <param name="command_topic" value="/vesc/high_level/ackermann_cmd_mux/input/nav_1" /> -->
+    <!-- <param name="speed_topic" value="/steerfuse/speed" /> -->
+    <!-- <param name="watchdog_timeout_s" value="0.1" type="double" /> -->
+  </node>
+</launch>
