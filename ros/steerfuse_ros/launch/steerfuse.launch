@@ -10,7 +10,7 @@
   <arg name="threads" default="0" doc="onnxruntime threads (0 = all cores)" />
 
   <node pkg="steerfuse_ros" type="steerfuse_node" name="steerfuse" output="screen" required="true"
-        args="--model $(arg model) --params $(arg params) --threads $(arg threads)">
+        args="--model $(arg model) --params=$(arg params) --threads $(arg threads)">
     <!-- <param name="speed_m_s" value="1.5" type="double" /> -->
     <!-- <param name="scan_topic" value="/scan" /> -->
     <!-- <param name="events_topic" value="/dvs/events" /> -->
