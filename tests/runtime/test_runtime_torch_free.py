@@ -26,6 +26,7 @@ import json, sys
 for name in {blocked!r}:
     sys.modules[name] = None  # `import name` now raises ImportError
 import steerfuse.runtime, steerfuse.runtime.replay, steerfuse.runtime.bench
+import steerfuse.runtime.stream, steerfuse.runtime.live, steerfuse.ros.node1
 from steerfuse.cli import main
 codes = [
     main(["run", "--model", {model!r}, "--bag", {bag!r}, "--params", {params!r}, "--json"]),
@@ -38,7 +39,8 @@ print("RESULT", json.dumps(codes))
 UNBLOCKED = """
 import json, sys
 import steerfuse.runtime, steerfuse.runtime.replay, steerfuse.runtime.bench, steerfuse.cli
-import steerfuse.commands.run, steerfuse.commands.bench_runtime
+import steerfuse.commands.run, steerfuse.commands.bench_runtime, steerfuse.commands.node
+import steerfuse.runtime.stream, steerfuse.runtime.live, steerfuse.ros.node1
 print("RESULT", json.dumps(sorted({{m.split(".")[0] for m in sys.modules}} & set({blocked!r}))))
 """
 
