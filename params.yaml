@@ -255,6 +255,7 @@ node:
   watchdog_timeout_s: 0.1           # no scan or no events for longer: stop (speed 0, steering 0)
   deadline_s: 0.025                 # scan arrival -> command publication (40 Hz scan period)
   window_timeout_s: 0.05            # a pair closes when an event past its end arrives, or after this
+  latest_only: true                 # behind (inference slower than scans): newest pair only
   poll_hz: 200.0                    # watchdog / window-timeout checks per second
   diagnostics_topic: /steerfuse/diagnostics  # diagnostic_msgs/DiagnosticArray
   diagnostics_hz: 1.0

@@ -34,7 +34,10 @@ RATE = "0.5"
 
 def _node_params(workspace, tmp_path: Path, **node) -> Path:
     data = yaml.safe_load(workspace.params_file.read_text())
-    data["node"] = {"command_topic": CMD, "watchdog_timeout_s": TIMEOUT_S, **node}
+    # every pair answered, to compare each with `steerfuse run` (the default, latest_only,
+    # skips pairs superseded while the node is behind: a loaded test machine)
+    data["node"] = {"command_topic": CMD, "watchdog_timeout_s": TIMEOUT_S, "latest_only": False}
+    data["node"].update(node)
     path = tmp_path / "node_params.yaml"
     path.write_text(yaml.safe_dump(data))
     return path

@@ -138,3 +138,19 @@ def test_latency_is_counted_from_the_scans_arrival_against_the_deadline(runner) 
     assert s["published"] == 2 and s["deadline_misses"] == 1
     assert s["latency_ms_p50"] == pytest.approx(20.0) and s["latency_ms_max"] == pytest.approx(30)
     assert s["compute_ms_p50"] > 0
+
+
+def test_behind_only_the_newest_pair_is_predicted_and_the_rest_counted(runner) -> None:
+    rng = np.random.default_rng(3)
+    scans = [corridor_scan(runner, shift_m=0.05 * i) for i in range(5)]
+    packets = [_events(rng, T0 + i * PERIOD, T0 + (i + 1) * PERIOD) for i in range(5)]
+    cores = [SteeringCore(runner, horizon_s=0.0, latest_only=flag) for flag in (False, True)]
+    for core in cores:
+        for i in range(5):
+            core.feed_scan(T0 + i * PERIOD, scans[i], T0 + i * PERIOD)
+            core.feed_events(*packets[i], T0 + i * PERIOD)
+    every, newest = (core.poll(T0 + 5 * PERIOD) for core in cores)  # one poll, four pairs
+    assert [c.pair for c in every] == [0, 1, 2, 3] and cores[0].skipped == 0
+    assert [c.pair for c in newest] == [3] and cores[1].skipped == 3
+    assert newest[0].steering_deg == pytest.approx(every[-1].steering_deg, abs=1e-6)
+    assert newest[0].events == every[-1].events and cores[1].buffer.pending == len(packets[4][3])

@@ -26,6 +26,8 @@ class NodeParams:
     deadline_s: float = 0.025  # scan arrival -> command publication (the 40 Hz scan period)
     # a pair closes once an event past its end arrived, or this long after its second scan
     window_timeout_s: float = 0.05
+    # behind (inference slower than the scans): answer only the newest closed pair
+    latest_only: bool = True
     poll_hz: float = 200.0  # watchdog and window-timeout checks per second
     diagnostics_topic: str = "/steerfuse/diagnostics"  # diagnostic_msgs/DiagnosticArray
     diagnostics_hz: float = 1.0

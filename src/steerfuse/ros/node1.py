@@ -75,6 +75,7 @@ class Ros1Node:
             close_on_events=True,
             watchdog_timeout_s=p.watchdog_timeout_s,
             deadline_s=p.deadline_s,
+            latest_only=p.latest_only,
         )
         self._ackermann = ackermann_drive_stamped()
         self._pub = rospy.Publisher(p.command_topic, self._ackermann, queue_size=10)

@@ -94,7 +94,9 @@ class SteeringCore:
     """Feed scans (`feed_scan`) and events (`feed_events`), then `poll(now)` for commands.
 
     `pairs`: indices k of the pairs (k, k+1) to answer (default: every consecutive pair);
-    scans that belong to none are counted but not preprocessed. `watchdog_timeout_s` None
+    scans that belong to none are counted but not preprocessed. `latest_only`: when a poll
+    finds several pairs closed (the caller fell behind), predict only the newest (a car wants
+    the current command, not a queue of stale ones); the others are counted in `skipped`. `watchdog_timeout_s` None
     turns the watchdog off (a replay, whose clock is the bag's).
     """
 
@@ -107,6 +109,7 @@ class SteeringCore:
         watchdog_timeout_s: float | None = None,
         deadline_s: float = 0.025,
         pairs: Collection[int] | None = None,
+        latest_only: bool = False,
     ) -> None:
         if horizon_s < 0:
             raise ValueError("horizon_s must not be negative")
@@ -117,12 +120,14 @@ class SteeringCore:
         self.close_on_events = close_on_events
         self.timeout_ns = None if watchdog_timeout_s is None else round(watchdog_timeout_s * 1e9)
         self.pairs = None if pairs is None else frozenset(int(k) for k in pairs)
+        self.latest_only = latest_only
         self.buffer = EventBuffer()
         self.stats = LatencyStats(deadline_ms=deadline_s * 1e3)
         self.scans = 0  # scans received (index of the next one)
         self.answered = 0
         self.stops = 0
         self.suppressed = 0  # pairs closed while stopped (not sent)
+        self.skipped = 0  # with latest_only: pairs superseded by a newer one in the same poll
         self._scans: dict[int, _Scan] = {}
         self._next_pair = 0  # pairs close in order
         self._event_watermark = -(2**62)  # latest event time received
@@ -206,12 +211,23 @@ class SteeringCore:
         )
 
     def _close_pairs(self, now_ns: int | None) -> list[Command]:
-        out: list[Command] = []
+        ready: list[int] = []
         while self._ready(self._next_pair, now_ns):
             k = self._next_pair
             self._next_pair += 1
             if self._wanted(k):
-                out.append(self._predict(k))
+                ready.append(k)
+            else:
+                del self._scans[k]
+        if self.latest_only and len(ready) > 1:  # behind: only the newest pair still matters
+            for k in ready[:-1]:
+                self.buffer.take(self._scans[k].stamp_ns, self._scans[k + 1].stamp_ns)
+                del self._scans[k]
+            self.skipped += len(ready) - 1
+            ready = ready[-1:]
+        out: list[Command] = []
+        for k in ready:
+            out.append(self._predict(k))
             del self._scans[k]
         return out
 
@@ -286,6 +302,7 @@ class SteeringCore:
             "answered": self.answered,
             "stops": self.stops,
             "suppressed": self.suppressed,
+            "skipped": self.skipped,
             "late_events": self.buffer.late,
             **self.stats.summary(),
         }
