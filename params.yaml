@@ -190,6 +190,15 @@ extract:
   splits:
     val_fraction: 0.15        # last part of every training bag (never of a test bag)
     val_gap_pairs: 1          # dropped between train and val (consecutive pairs share a scan)
+  integrity:                  # invariants of the recordings (damage is counted in the manifest)
+    event_time_tolerance_s: 0.1   # events may precede their packet's stamp / follow its bag time by this
+    scan_stamp_tolerance_s: 0.5   # scan stamp vs bag time (after the median clock offset)
+    clock_slew: 0.01              # evt3: the sensor-to-ROS offset falls at most 1% of sensor time
+    max_steering_rad: 0.4189      # the car's steering limit; commands beyond are counted
+    servo_range: [0.0, 1.0]       # servo commands outside are counted
+    max_violations:               # per bag and kind: more make extraction fail; kinds not listed: counted only
+      event_outside_packet: 0
+      event_off_sensor: 0
 
 # --- robustness: perturbations applied at evaluation time (steerfuse.data.perturb)
 robustness:

@@ -150,11 +150,19 @@ def _bad_bags(tmp_path: Path) -> dict[str, tuple[Path, tuple[str, ...]]]:
         ("backwards", "/scan", "t="),
     )
     clock = simple_recording(duration_s=0.4)
-    for p in clock.packets:  # events stamped in another clock: every window empty
+    for p in clock.packets:  # events and packets stamped in another clock: windows empty
         p.t = p.t - 1000 * NS
+        p.stamp = p.stamp - 1000 * NS
     cases["empty windows"] = (
         write_bag(tmp_path / "clock.bag", clock, "ros1"),
         ("event windows are empty", "/dvs/events"),
+    )
+    apart = simple_recording(duration_s=0.4)
+    for p in apart.packets:  # events 1000 s before their own packet's stamp: damage
+        p.t = p.t - 1000 * NS
+    cases["events outside their packet"] = (
+        write_bag(tmp_path / "apart.bag", apart, "ros1"),
+        ("event outside packet violation", "/dvs/events", "t=", "max_violations"),
     )
     still = simple_recording(duration_s=0.4, moving_from_s=10.0)
     cases["never moves"] = (write_bag(tmp_path / "still.bag", still, "ros1"), ("speed_threshold",))
@@ -178,6 +186,7 @@ def _bad_bags(tmp_path: Path) -> dict[str, tuple[Path, tuple[str, ...]]]:
         "one scan",
         "backwards",
         "empty windows",
+        "events outside their packet",
         "never moves",
         "no steering",
     ],

@@ -17,6 +17,11 @@ Sensor time is mapped to the ROS clock by an offset: header stamp − first even
 time is the clock offset plus a non-negative transport delay, so the smallest such value
 over the last `OFFSET_WINDOW` packets estimates the offset (it follows clock drift and
 filters the delay jitter, several ms on the real bag, that a per-packet mapping keeps).
+That estimate steps down whenever a packet with less delay arrives (on the real bag 28 of
+517 packets would start up to 2.2 ms before the previous packet's last event), so the
+offset applied is a clock model that never steps back: it rises to the estimate at once,
+and falls towards it at most `clock_slew` of the sensor time elapsed, linearly across each
+packet. With a slew below 1 the mapping is strictly increasing in sensor time.
 """
 
 from __future__ import annotations
@@ -79,6 +84,7 @@ class Evt3Decoder:
         self.width = width
         self.height = height
         self.state = Evt3State()
+        self.off_sensor = 0  # events dropped for an address beyond the sensor (counted)
 
     def decode(self, payload: np.ndarray, big_endian: bool = False) -> tuple[np.ndarray, ...]:
         """(x, y, polarity, sensor time ns) of the events in one payload (bytes as uint8)."""
@@ -142,6 +148,7 @@ class Evt3Decoder:
         yy = y[w]
         t = (time_high[w] | time_low[w]) * 1000
         keep = (x < self.width) & (yy < self.height)
+        self.off_sensor += int(len(keep) - np.count_nonzero(keep))
 
         # carry the state over to the next payload
         if len(words):
@@ -163,16 +170,45 @@ class Evt3Decoder:
 class EventPacketDecoder:
     """Turns the EventPacket messages of one topic into `Events` in the ROS clock."""
 
-    def __init__(self, flavour: str) -> None:
+    def __init__(self, flavour: str, clock_slew: float = 0.01) -> None:
         self.flavour = flavour
+        self.clock_slew = clock_slew
         self._store = typestore(flavour)  # type: ignore[arg-type]
         self._evt3: Evt3Decoder | None = None
         self._offsets: deque[int] = deque(maxlen=OFFSET_WINDOW)
+        self._off: int | None = None  # offset applied at sensor time `_t_ref`
+        self._t_ref = 0
+        self.held_packets = 0  # packets mapped with the offset above its estimate
+        self.last_hold_ns = 0  # by how much, at the end of the last such packet
+
+    @property
+    def off_sensor(self) -> int:
+        return self._evt3.off_sensor if self._evt3 is not None else 0
 
     def header(self, raw: bytes) -> object:
         if self.flavour == "ros1":
             return self._store.deserialize_ros1(raw, EVENT_PACKET)
         return self._store.deserialize_cdr(raw, EVENT_PACKET)
+
+    def _to_ros(self, t_sensor: np.ndarray) -> np.ndarray:
+        """Sensor time → ROS time through the monotone clock model (see module doc)."""
+        target = min(self._offsets)
+        t_a, t_b = int(t_sensor[0]), int(t_sensor[-1])
+        if self._off is None:
+            off_a = target
+        else:
+            prev = self._off + self._t_ref  # ROS time of the last event emitted
+            off_a = max(target, self._off - round(self.clock_slew * max(t_a - self._t_ref, 0)))
+            off_a = max(off_a, prev - t_a)  # sensor time went back: hold at the last event
+        off_b = max(target, off_a - round(self.clock_slew * max(t_b - t_a, 0)))
+        self._off, self._t_ref = off_b, max(t_b, self._t_ref)
+        if off_b > target:
+            self.held_packets += 1
+            self.last_hold_ns = off_b - target
+        if off_a == off_b or t_b == t_a:
+            return t_sensor + off_a
+        ramp = (t_sensor - t_a).astype(np.float64) * ((off_b - off_a) / (t_b - t_a))
+        return t_sensor + off_a + np.rint(ramp).astype(np.int64)
 
     def decode(self, raw: bytes) -> Events:
         msg = self.header(raw)
@@ -187,7 +223,9 @@ class EventPacketDecoder:
         x, y, p, t_sensor = self._evt3.decode(msg.events, bool(msg.is_bigendian))
         if len(t_sensor):
             self._offsets.append(stamp - int(t_sensor[0]))
-        t = t_sensor + min(self._offsets) if len(t_sensor) else t_sensor
+            t = self._to_ros(t_sensor)
+        else:
+            t = t_sensor
         return Events(stamp, int(msg.width), int(msg.height), x, y, p, t.astype(np.int64))
 
 

@@ -39,6 +39,7 @@ class Events:
     y: np.ndarray  # uint16
     polarity: np.ndarray  # uint8, 0 or 1
     t_ns: np.ndarray  # int64
+    bad_polarity: int = 0  # polarity bytes other than 0 / 1 (read as 1; damage or a bad driver)
 
     def __len__(self) -> int:
         return len(self.t_ns)
@@ -79,11 +80,12 @@ def _times(sec: np.ndarray, nsec: np.ndarray) -> np.ndarray:
     return t
 
 
-def _polarity(p: np.ndarray) -> np.ndarray:
+def _polarity(p: np.ndarray) -> tuple[np.ndarray, int]:
+    """Polarity as 0 / 1, and how many bytes were neither (counted by the integrity checks)."""
     # a bool byte other than 0/1 would shift the bin of every index built from it
     if len(p) and p.max() > 1:
-        return (p != 0).view(np.uint8)
-    return p
+        return (p != 0).view(np.uint8), int(np.count_nonzero(p > 1))
+    return p, 0
 
 
 def decode_event_array_ros1(raw: bytes | memoryview) -> Events:
@@ -102,14 +104,9 @@ def decode_event_array_ros1(raw: bytes | memoryview) -> Events:
             f"{count} events need {start + 13 * count} bytes, the message has {size}"
         )
     ev = np.frombuffer(raw, dtype=ROS1_EVENT, count=count, offset=start)
+    pol, bad = _polarity(ev["p"])
     return Events(
-        sec * NS + nsec,
-        width,
-        height,
-        ev["x"],
-        ev["y"],
-        _polarity(ev["p"]),
-        _times(ev["sec"], ev["nsec"]),
+        sec * NS + nsec, width, height, ev["x"], ev["y"], pol, _times(ev["sec"], ev["nsec"]), bad
     )
 
 
@@ -162,7 +159,8 @@ def decode_event_array_cdr(raw: bytes | memoryview) -> Events:
             out[1:] = rest[name]
         np.multiply(rest["sec"], NS, out=t[1:], dtype=np.int64)
         np.add(t[1:], rest["nsec"], out=t[1:])
-    return Events(sec * NS + nsec, width, height, x, y, _polarity(p), t)
+    pol, bad = _polarity(p)
+    return Events(sec * NS + nsec, width, height, x, y, pol, t, bad)
 
 
 def decode_event_array(raw: bytes | memoryview, flavour: str) -> Events:

@@ -18,6 +18,12 @@ from rosbags.rosbag1 import Reader as Reader1
 from rosbags.rosbag2 import Reader as Reader2
 
 from steerfuse.bags.ros1_linear import MAGIC, LinearReadError, LinearRos1Reader
+from steerfuse.bags.storage_check import (
+    locate_mcap_damage,
+    mcap_crc_note,
+    sqlite_problem,
+    storage_files,
+)
 from steerfuse.bags.types import Flavour, typestore
 from steerfuse.errors import SteerfuseError
 
@@ -178,12 +184,47 @@ class Bag:
             raise
         except Exception as exc:
             where = "reading the first message" if last_time is None else "after this message"
+            reason = _reason(exc)
+            damage = self._mcap_damage()
+            if damage:
+                reason = f"{damage} (rosbags: {reason})"
             raise SteerfuseError(
-                f"corrupt or truncated bag, {where}: {_reason(exc)}",
+                f"corrupt or truncated bag, {where}: {reason}",
                 file=str(self.path),
                 topic=last_topic,
                 time_ns=last_time,
             ) from None
+
+    def _mcap_damage(self) -> str | None:
+        """Which mcap chunk is damaged (named by the `mcap` library), for an error message."""
+        if self.flavour != "ros2":
+            return None
+        for f in storage_files(self.path):
+            if f.suffix == ".mcap":
+                found = locate_mcap_damage(f)
+                if found:
+                    return f"{f.name}: {found}"
+        return None
+
+    def verify_storage(self) -> None:
+        """Check what the storage itself can check: sqlite3 integrity, mcap CRC presence.
+
+        mcap chunk CRCs are verified by rosbags as each chunk is read (`messages`); a
+        mismatch is reported there, naming the chunk. A ROS1 bag has no checksum: the
+        data's invariants (`steerfuse.bags.integrity`) stand in for one.
+        """
+        if self.flavour != "ros2":
+            return
+        for f in storage_files(self.path):
+            if f.suffix == ".db3":
+                problem = sqlite_problem(f)
+                if problem:
+                    raise SteerfuseError(f"{f.name}: {problem}", file=str(self.path))
+            elif f.suffix == ".mcap":
+                note = mcap_crc_note(f)
+                if note and note not in self.notes:
+                    self.notes.append(note)
+                    log.warning("%s: %s", self.path, note)
 
     def first_message(self, topic: str) -> tuple[int, bytes] | None:
         """(bag time, raw bytes) of the first message of `topic`, None if it has none."""

@@ -92,6 +92,63 @@ class SplitParams:
             raise ValueError("val_gap_pairs must be >= 0")
 
 
+# the kinds of integrity violation the decoders and the pairer count (steerfuse.bags.integrity)
+VIOLATION_KINDS = (
+    "event_outside_packet",  # event time beyond its packet's stamp .. bag time, +- tolerance
+    "event_off_sensor",  # x >= width or y >= height
+    "event_time_not_monotone",  # a packet's events not in time order (drivers emit them sorted)
+    "event_bad_polarity",  # a bool byte other than 0 / 1
+    "event_time_clamped",  # dvs_msgs: events before the camera's last emitted one (moved up)
+    "event_clock_held",  # evt3: the sensor-to-ROS offset held back so time never steps back
+    "scan_geometry",  # angle_max, range limits, scan_time, time_increment differ from the first
+    "scan_stamp_vs_bag_time",  # stamp farther than the tolerance from the bag's clock
+    "scan_negative_range",  # a finite negative range
+    "steering_nonfinite",  # NaN / inf steering command (dropped from the targets)
+    "steering_out_of_limits",  # beyond the car's steering limit (or the servo's range)
+    "speed_nonfinite",  # NaN / inf odometry or commanded speed (dropped)
+)
+
+
+@dataclass(frozen=True)
+class IntegrityParams:
+    """Invariants of the recordings: what counts as damage, and how much of it is fatal.
+
+    `max_violations` maps a kind of `VIOLATION_KINDS` to the most violations of it a bag may
+    hold; more make extraction fail. Kinds not listed are counted and reported, never fatal.
+    """
+
+    # events may precede their packet's stamp / follow the bag time by this much
+    event_time_tolerance_s: float = 0.1
+    # scan stamps may lie this far from the bag time (after the median clock offset)
+    scan_stamp_tolerance_s: float = 0.5
+    # evt3 sensor-to-ROS offset: fastest it may fall, as a fraction of sensor time (<1 keeps
+    # the mapping monotone; rises are followed at once)
+    clock_slew: float = 0.01
+    max_steering_rad: float = 0.4189  # the car's steering limit (f1tenth: 24 deg)
+    servo_range: tuple[float, float] = (0.0, 1.0)  # servo commands outside are out of limits
+    max_violations: dict[str, int] = field(
+        default_factory=lambda: {"event_outside_packet": 0, "event_off_sensor": 0}
+    )
+
+    def __post_init__(self) -> None:
+        if self.event_time_tolerance_s < 0 or self.scan_stamp_tolerance_s < 0:
+            raise ValueError("integrity tolerances must be >= 0")
+        if not 0.0 <= self.clock_slew < 1.0:
+            raise ValueError("clock_slew must be in [0, 1)")
+        if self.max_steering_rad <= 0:
+            raise ValueError("max_steering_rad must be positive")
+        lo, hi = self.servo_range
+        if not lo < hi:
+            raise ValueError("servo_range must be [low, high] with low < high")
+        for kind, limit in self.max_violations.items():
+            if kind not in VIOLATION_KINDS:
+                raise ValueError(
+                    f"max_violations: unknown kind {kind!r} (known: {', '.join(VIOLATION_KINDS)})"
+                )
+            if limit is None or int(limit) != limit or limit < 0:
+                raise ValueError(f"max_violations.{kind} must be an integer >= 0")
+
+
 @dataclass(frozen=True)
 class ExtractParams:
     # sums counts over downscale×downscale pixel blocks (346×260 → 173×130 at 2); the
@@ -105,6 +162,7 @@ class ExtractParams:
     pairing: PairingParams = field(default_factory=PairingParams)
     cleansing: CleansingParams = field(default_factory=CleansingParams)
     splits: SplitParams = field(default_factory=SplitParams)
+    integrity: IntegrityParams = field(default_factory=IntegrityParams)
 
     def __post_init__(self) -> None:
         if self.downscale < 1:

@@ -30,8 +30,9 @@ import numpy as np
 from steerfuse import __version__
 from steerfuse.atomic import atomic_path
 from steerfuse.bags import types as T
-from steerfuse.bags.event_packet import EventPacketDecoder, EventPacketError
-from steerfuse.bags.events import EventDecodeError, Events, decode_event_array
+from steerfuse.bags.event_packet import EventPacketError
+from steerfuse.bags.events import EventDecodeError, Events
+from steerfuse.bags.integrity import EventChecks, EventStream, Violations
 from steerfuse.bags.reader import open_bag
 from steerfuse.config import Params
 from steerfuse.data.plan import BagPlan, plan_bag
@@ -124,17 +125,51 @@ def depth_spec(params: Params, spec: EventFrameSpec) -> DepthSpec:
 
 
 class EventSource:
-    """Raw event message → `Events`, for either event message type."""
+    """Raw event message → checked `Events` in monotone time, for either event message type.
+
+    A thin front of `steerfuse.bags.integrity.EventStream` (the car's replay uses it too).
+    """
 
     def __init__(self, plan: BagPlan) -> None:
         self.msgtype = plan.topics.types["events"]
         self.flavour = plan.flavour
-        self._packets = EventPacketDecoder(plan.flavour) if self.msgtype == T.EVENT_PACKET else None
+        checks = plan.event_checks
+        if checks is None:  # a plan built by hand: the sensor size, no clock offset
+            checks = EventChecks(plan.camera.width, plan.camera.height, 100_000_000)
+        self.stream = EventStream(
+            self.msgtype, plan.flavour, checks, topic=plan.topics.roles["events"] or ""
+        )
 
-    def decode(self, raw: bytes) -> Events:
-        if self._packets is not None:
-            return self._packets.decode(raw)
-        return decode_event_array(raw, self.flavour)
+    def decode(self, raw: bytes, bag_time_ns: int | None = None, *, count: bool = True) -> Events:
+        return self.stream.decode(raw, bag_time_ns, count=count)
+
+    @property
+    def violations(self) -> Violations:
+        return self.stream.violations
+
+    @property
+    def rejected(self) -> int:
+        return self.stream.rejected
+
+
+def check_violations(
+    violations: Violations, path: str, params: Params, *, kinds: tuple[str, ...] | None = None
+) -> None:
+    """Fail when a bag holds more violations of a kind than `extract.integrity` allows."""
+    for kind, limit in params.extract.integrity.max_violations.items():
+        if kinds is not None and kind not in kinds:
+            continue
+        n = violations.count(kind)
+        if n > limit:
+            topic, first = violations.first_of(kind)  # type: ignore[misc]
+            raise SteerfuseError(
+                f"{n} {kind.replace('_', ' ')} violation(s), more than "
+                f"extract.integrity.max_violations.{kind} = {limit} (damaged recording?); "
+                f"first: {first.first}",
+                file=path,
+                topic=topic,
+                time_ns=first.first_bag_time_ns if first.first_bag_time_ns >= 0 else None,
+            )
 
 
 def _check_inputs(inputs: list[BagInput]) -> None:
@@ -158,7 +193,9 @@ def _plan_all(inputs: list[BagInput], params: Params) -> list[BagPlan]:
     plans = []
     for inp in inputs:
         with open_bag(inp.path) as bag:
-            plans.append(plan_bag(bag, inp.name, inp.role, params))
+            plan = plan_bag(bag, inp.name, inp.role, params)
+        check_violations(plan.violations, plan.path, params)
+        plans.append(plan)
     sizes = {(p.camera.width, p.camera.height) for p in plans}
     if len(sizes) > 1:
         first = plans[0]
@@ -323,9 +360,16 @@ def _stream_share(
             stats["out_of_range_beams"] += int(finite.sum() - ok.sum())
             stats["empty_depth_maps"] += not img.any()
 
+    # violations are counted by the share whose stretch of bag time holds the message
+    own_lo = None if share.lo == 0 else int(plan.scan_stamps[share.lo]) + plan.clock_offset_ns
+    own_hi = (
+        None if share.hi >= plan.n_pairs else int(plan.scan_stamps[share.hi]) + plan.clock_offset_ns
+    )
+
     def events(topic: str, time_ns: int, raw: bytes) -> None:
+        mine = (own_lo is None or time_ns >= own_lo) and (own_hi is None or time_ns < own_hi)
         try:
-            ev = source.decode(raw)
+            ev = source.decode(raw, time_ns, count=mine)
         except (EventDecodeError, EventPacketError) as exc:
             raise SteerfuseError(str(exc), file=plan.path, topic=topic, time_ns=time_ns) from None
         if ev.width and ev.height and (ev.width, ev.height) != (spec.width, spec.height):
@@ -366,7 +410,13 @@ def _stream_share(
             file=plan.path,
             topic=scan_topic,
         )
-    return {"depth": stats, "events": splitter.counters, "rows": rows}
+    splitter.counters.rejected += source.rejected
+    return {
+        "depth": stats,
+        "events": splitter.counters,
+        "rows": rows,
+        "violations": source.violations.as_dict(),
+    }
 
 
 def _share_task(args: tuple) -> dict[str, Any]:
@@ -393,13 +443,17 @@ def _merge_reports(plan: BagPlan, n_pairs: int, reports: list[dict], params: Par
     """One bag's counters from its shares; fatal if too many of its windows are empty."""
     depth: dict[str, int] = {}
     counters = WindowCounters()
+    violations = Violations()
+    violations.merge(plan.violations)
     for r in reports:
+        violations.merge(Violations.from_dict(r["violations"]))
         for key, value in r["depth"].items():
             if key == "max_open_windows":
                 depth[key] = max(depth.get(key, 0), value)
             else:
                 depth[key] = depth.get(key, 0) + value
         counters.merge(r["events"])
+    check_violations(violations, plan.path, params)
     limit = params.extract.pairing.max_empty_window_fraction
     if n_pairs and depth["empty_windows"] > limit * n_pairs:
         c = counters
@@ -419,7 +473,14 @@ def _merge_reports(plan: BagPlan, n_pairs: int, reports: list[dict], params: Par
             file=plan.path,
             topic=plan.topics.roles["events"],
         )
-    return {"depth": depth, "events": counters.as_dict()}
+    return {
+        "depth": depth,
+        "events": counters.as_dict(),
+        "integrity": {
+            "violations": violations.as_dict(),
+            "total": sum(v.count for v in violations.by_key.values()),
+        },
+    }
 
 
 def extract_dataset(

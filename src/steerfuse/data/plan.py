@@ -21,6 +21,7 @@ from steerfuse.bags.event_packet import (
     event_packet_size,
 )
 from steerfuse.bags.events import EventDecodeError, decode_event_array
+from steerfuse.bags.integrity import EventChecks, Violations
 from steerfuse.bags.reader import Bag
 from steerfuse.config import Params
 from steerfuse.data.cleansing import active_span, idle_masks
@@ -53,6 +54,8 @@ class BagPlan:
     speed_source: str
     notes: list[str] = field(default_factory=list)
     counts: dict[str, int] = field(default_factory=dict)
+    violations: Violations = field(default_factory=Violations)  # of the first pass
+    event_checks: EventChecks | None = None  # what the event packets must satisfy
 
     @property
     def n_pairs(self) -> int:
@@ -123,6 +126,11 @@ def plan_bag(bag: Bag, name: str, role: str, params: Params) -> BagPlan:
     servo_val: list[float] = []
     odom_t: list[int] = []
     odom_v: list[float] = []
+    integ = ex.integrity
+    bad = Violations()
+    first_scan: tuple | None = None  # the fields every later scan must repeat
+    servo_lo, servo_hi = integ.servo_range
+    bag.verify_storage()
     for topic, time_ns, raw in bag.messages(sorted(role_of)):
         kind = role_of[topic]
         msg = bag.deserialize(raw, topics.types[kind], topic=topic, time_ns=time_ns)
@@ -163,6 +171,21 @@ def plan_bag(bag: Bag, name: str, role: str, params: Params) -> BagPlan:
                     topic=topic,
                     time_ns=time_ns,
                 )
+            fixed = (
+                float(msg.angle_max),
+                float(msg.range_min),
+                float(msg.range_max),
+                float(msg.scan_time),
+                float(msg.time_increment),
+            )
+            if first_scan is None:
+                first_scan = fixed
+            elif fixed != first_scan and not np.allclose(fixed, first_scan, equal_nan=True):
+                bad.add(topic, "scan_geometry", 1, time_ns, f"{fixed} vs first {first_scan}")
+            r = np.asarray(msg.ranges, np.float32)
+            neg = int(np.count_nonzero(r < 0))
+            if neg:
+                bad.add(topic, "scan_negative_range", neg, time_ns, f"range {float(r.min())}")
             stamps.append(t)
             bag_times.append(time_ns)
         elif kind == "camera_info":
@@ -170,17 +193,34 @@ def plan_bag(bag: Bag, name: str, role: str, params: Params) -> BagPlan:
                 info = _camera_from_info(msg) or False
         elif kind == "ackermann":
             t, _ = _stamp_ns(msg.header, time_ns)
+            steer, speed = float(msg.drive.steering_angle), float(msg.drive.speed)
+            if not (math.isfinite(steer) and math.isfinite(speed)):
+                kind_ = "steering_nonfinite" if not math.isfinite(steer) else "speed_nonfinite"
+                bad.add(topic, kind_, 1, time_ns, f"steering {steer}, speed {speed}")
+                continue
+            if abs(steer) > integ.max_steering_rad * (1 + 1e-6):
+                bad.add(topic, "steering_out_of_limits", 1, time_ns, f"{steer:.4f} rad")
             ack_t.append(t)
-            ack_steer.append(float(msg.drive.steering_angle))
-            ack_speed.append(float(msg.drive.speed))
+            ack_steer.append(steer)
+            ack_speed.append(speed)
         elif kind == "servo":
+            value = float(msg.data)
+            if not math.isfinite(value):
+                bad.add(topic, "steering_nonfinite", 1, time_ns, f"servo {value}")
+                continue
+            if not servo_lo <= value <= servo_hi:
+                bad.add(topic, "steering_out_of_limits", 1, time_ns, f"servo {value:.4f}")
             servo_t.append(time_ns)  # std_msgs/Float64 has no header
-            servo_val.append(float(msg.data))
+            servo_val.append(value)
         elif kind == "odom":
             t, _ = _stamp_ns(msg.header, time_ns)
-            odom_t.append(t)
             lin = msg.twist.twist.linear
-            odom_v.append(math.hypot(float(lin.x), float(lin.y)))
+            v = math.hypot(float(lin.x), float(lin.y))
+            if not math.isfinite(v):
+                bad.add(topic, "speed_nonfinite", 1, time_ns, f"odometry speed {v}")
+                continue
+            odom_t.append(t)
+            odom_v.append(v)
 
     scan_topic = topics.roles["scan"]
     if len(stamps) < 2:
@@ -275,7 +315,25 @@ def plan_bag(bag: Bag, name: str, role: str, params: Params) -> BagPlan:
         else:
             why = "no steering command within pairing.target_tolerance_s of any scan"
         raise SteerfuseError(f"no pair left of {n_pairs} ({why})", file=path, topic=scan_topic)
-    offset = int(np.median(np.asarray(bag_times, np.int64) - scan_stamps))
+    lag = np.asarray(bag_times, np.int64) - scan_stamps
+    offset = int(np.median(lag))
+    far = np.abs(lag - offset) > round(integ.scan_stamp_tolerance_s * 1e9)
+    if far.any():
+        i = int(np.argmax(far))
+        bad.add(
+            scan_topic or "",
+            "scan_stamp_vs_bag_time",
+            int(far.sum()),
+            int(bag_times[i]),
+            f"stamp {scan_stamps[i] / 1e9:.6f}s, {(lag[i] - offset) / 1e9:+.3f}s off the bag clock",
+        )
+    checks = EventChecks(
+        width=width,
+        height=height,
+        tolerance_ns=round(integ.event_time_tolerance_s * 1e9),
+        clock_offset_ns=offset,
+        clock_slew=integ.clock_slew,
+    )
     return BagPlan(
         path=path,
         name=name,
@@ -301,4 +359,6 @@ def plan_bag(bag: Bag, name: str, role: str, params: Params) -> BagPlan:
             "odometry_messages": len(odom_t),
             "zero_stamps": zero_stamps,
         },
+        violations=bad,
+        event_checks=checks,
     )

@@ -34,6 +34,9 @@ class WindowCounters:
     outside_scans: int = 0  # before the first or after the last scan
     late: int = 0  # arrived after their window was closed (raise reorder_horizon_s)
     off_sensor: int = 0  # x >= width or y >= height
+    # dropped by the integrity checks before pairing (outside their packet's span, off the
+    # sensor): damage, never counted as outside_scans
+    rejected: int = 0
     unsorted_packets: int = 0  # packets whose events were not in time order
     packets: int = 0
     empty_packets: int = 0
@@ -43,7 +46,14 @@ class WindowCounters:
     @property
     def events(self) -> int:
         """All events counted (each in exactly one of the categories above)."""
-        return self.used + self.in_dropped_pairs + self.outside_scans + self.late + self.off_sensor
+        return (
+            self.used
+            + self.in_dropped_pairs
+            + self.outside_scans
+            + self.late
+            + self.off_sensor
+            + self.rejected
+        )
 
     def as_dict(self) -> dict:
         return {"events": self.events, **self.__dict__}
