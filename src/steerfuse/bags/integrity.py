@@ -92,6 +92,17 @@ class EventChecks:
     tolerance_ns: int  # events may precede the stamp / follow the bag time by this much
     clock_offset_ns: int = 0  # bag time - stamp clock (median over the scans)
     clock_slew: float = 0.01  # evt3 offset fall rate limit
+    # dvs_msgs event times lie on a grid (rpg_dvs_ros: driver start + whole microseconds);
+    # 0 = not checked. Checked through the grid's odd factor (125 for 1 us), which no
+    # power of two divides: one flipped bit of a timestamp always leaves the grid.
+    time_grid_ns: int = 0
+
+    @property
+    def grid_odd(self) -> int:
+        g = self.time_grid_ns
+        while g and g % 2 == 0:
+            g //= 2
+        return g
 
 
 def _s(t_ns: int) -> str:
@@ -114,6 +125,12 @@ class EventStream:
             else None
         )
         self._last_t: int | None = None  # latest event time emitted from this camera
+        odd = checks.grid_odd if msgtype != T.EVENT_PACKET else 0
+        self._odd = odd if odd > 1 else 0
+        if self._odd:  # divisibility by an odd m: d * m^-1 mod 2^64 <= (2^64 - 1) // m
+            self._inv = np.uint64(pow(self._odd, -1, 1 << 64))
+            self._lim = np.uint64(((1 << 64) - 1) // self._odd)
+        self._grid_phase: int | None = None  # first event time mod the grid
 
     def decode(self, raw: bytes, bag_time_ns: int | None = None, *, count: bool = True) -> Events:
         """Decode, check and clean one packet; `count=False` checks without counting.
@@ -139,6 +156,27 @@ class EventStream:
         if len(ev) == 0:
             return ev
         return self._check(ev, bag_time_ns, count)
+
+    def _check_grid(self, t: np.ndarray, bag_time_ns: int | None, count: bool) -> None:
+        grid = self.checks.time_grid_ns
+        t0 = int(t[0])
+        if self._grid_phase is None:
+            self._grid_phase = t0 % grid
+        d = np.subtract(t, t0).view(np.uint64)
+        np.multiply(d, self._inv, out=d)
+        inside = bool(d.max() <= self._lim)
+        shifted = (t0 - self._grid_phase) % self._odd != 0
+        if (inside and not shifted) or not count:
+            return
+        n = int(np.count_nonzero(d > self._lim)) if not inside else 0
+        if shifted:  # the packet's first event is off the stream's grid: count the others
+            n = len(t) - n
+        self._note(
+            "event_time_off_grid",
+            n,
+            bag_time_ns,
+            f"event times not on the {grid} ns grid of the stream (phase {self._grid_phase} ns)",
+        )
 
     def _note(self, kind: str, n: int, bag_time_ns: int | None, first: str) -> None:
         self.violations.add(self.topic, kind, n, -1 if bag_time_ns is None else bag_time_ns, first)
@@ -185,6 +223,8 @@ class EventStream:
                     f"{c.width}x{c.height} sensor",
                 )
             bad = off if bad is None else bad | off
+        if self._odd:
+            self._check_grid(t, bag_time_ns, count)
         if ev.bad_polarity and count:
             self._note("event_bad_polarity", ev.bad_polarity, bag_time_ns, "bool byte > 1")
         if bad is not None:

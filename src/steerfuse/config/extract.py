@@ -98,6 +98,7 @@ VIOLATION_KINDS = (
     "event_off_sensor",  # x >= width or y >= height
     "event_time_not_monotone",  # a packet's events not in time order (drivers emit them sorted)
     "event_bad_polarity",  # a bool byte other than 0 / 1
+    "event_time_off_grid",  # dvs_msgs time not on the driver's microsecond grid
     "event_time_clamped",  # dvs_msgs: events before the camera's last emitted one (moved up)
     "event_clock_held",  # evt3: the sensor-to-ROS offset held back so time never steps back
     "scan_geometry",  # angle_max, range limits, scan_time, time_increment differ from the first
@@ -124,6 +125,8 @@ class IntegrityParams:
     # evt3 sensor-to-ROS offset: fastest it may fall, as a fraction of sensor time (<1 keeps
     # the mapping monotone; rises are followed at once)
     clock_slew: float = 0.01
+    # dvs_msgs event times: driver start + whole microseconds (rpg_dvs_ros); 0 = unchecked
+    event_time_grid_ns: int = 1000
     max_steering_rad: float = 0.4189  # the car's steering limit (f1tenth: 24 deg)
     servo_range: tuple[float, float] = (0.0, 1.0)  # servo commands outside are out of limits
     max_violations: dict[str, int] = field(
@@ -133,6 +136,8 @@ class IntegrityParams:
     def __post_init__(self) -> None:
         if self.event_time_tolerance_s < 0 or self.scan_stamp_tolerance_s < 0:
             raise ValueError("integrity tolerances must be >= 0")
+        if self.event_time_grid_ns < 0:
+            raise ValueError("event_time_grid_ns must be >= 0")
         if not 0.0 <= self.clock_slew < 1.0:
             raise ValueError("clock_slew must be in [0, 1)")
         if self.max_steering_rad <= 0:

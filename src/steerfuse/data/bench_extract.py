@@ -2,7 +2,8 @@
 
 On a simulated ROS1 recording (tiled to length: the simulator is much slower than
 extraction), one child process per bag length runs the fast path end to end exactly as
-extraction does: rosbags reads the raw messages, `decode_event_array` views them,
+extraction does: rosbags reads the raw messages, `EventStream` views them (the fast
+decoder) and checks their invariants,
 `WindowSplitter` splits packets at the scan stamps and accumulates each window into its
 stored frame. Beside it, rosbags'
 generic deserialiser runs on the first packets of the same bag (per-event rate compared).
@@ -178,7 +179,7 @@ def run_fast_path(
 
     Exactly extraction's event path, share cutting and bag-time stretch included.
     """
-    from steerfuse.bags.events import decode_event_array
+    from steerfuse.bags.integrity import EventChecks, EventStream
     from steerfuse.bags.reader import open_bag
     from steerfuse.data.windows import WindowSplitter
     from steerfuse.preprocess.events import EventFrameSpec
@@ -195,6 +196,15 @@ def run_fast_path(
         clock_offset_ns=offset,
         owned=(lo, hi),
     )
+    from steerfuse.config import Params
+
+    # extraction's checks, with the default extract.integrity.event_time_tolerance_s
+    integ = Params().extract.integrity
+    tol = round(integ.event_time_tolerance_s * 1e9)
+    checks = EventChecks(
+        width, height, tol, clock_offset_ns=offset, time_grid_ns=integ.event_time_grid_ns
+    )
+    stream = EventStream(EVENT_ARRAY, "ros1", checks, TOPIC_EVENTS)
     start = None if lo == 0 else int(scans[lo]) + offset - MARGIN_NS
     stop = None if hi >= n else int(scans[hi]) + offset + MARGIN_NS
     frames = 0
@@ -203,7 +213,7 @@ def run_fast_path(
     c0 = time.process_time()
     with open_bag(path) as bag:
         for _, bag_time, raw in bag.messages([TOPIC_EVENTS], start, stop):
-            splitter.add(decode_event_array(raw, "ros1"))
+            splitter.add(stream.decode(raw, bag_time))
             for cw in splitter.close_until(bag_time):
                 frames += 1
                 checksum += int(cw.frame[0, 0, 0])
@@ -214,6 +224,7 @@ def run_fast_path(
     cpu = time.process_time() - c0
     c = splitter.counters
     return {
+        "violations": sum(v.count for v in stream.violations.by_key.values()),
         "cpu_seconds": cpu,
         "events": c.events,
         "events_used": c.used,

@@ -333,6 +333,7 @@ def plan_bag(bag: Bag, name: str, role: str, params: Params) -> BagPlan:
         tolerance_ns=round(integ.event_time_tolerance_s * 1e9),
         clock_offset_ns=offset,
         clock_slew=integ.clock_slew,
+        time_grid_ns=integ.event_time_grid_ns,
     )
     return BagPlan(
         path=path,
