@@ -195,6 +195,7 @@ extract:
     scan_stamp_tolerance_s: 0.5   # scan stamp vs bag time (after the median clock offset)
     clock_slew: 0.01              # evt3: the sensor-to-ROS offset falls at most 1% of sensor time
     event_time_grid_ns: 1000      # dvs_msgs: driver start + whole microseconds (0 = unchecked)
+    scan_range_grid_m: 0.001      # urg_node publishes whole millimetres (0 = unchecked)
     max_steering_rad: 0.4189      # the car's steering limit; commands beyond are counted
     servo_range: [0.0, 1.0]       # servo commands outside are counted
     max_violations:               # per bag and kind: more make extraction fail; kinds not listed: counted only

@@ -104,6 +104,8 @@ VIOLATION_KINDS = (
     "scan_geometry",  # angle_max, range limits, scan_time, time_increment differ from the first
     "scan_stamp_vs_bag_time",  # stamp farther than the tolerance from the bag's clock
     "scan_negative_range",  # a finite negative range
+    "scan_range_off_grid",  # a finite range not on the driver's grid (Hokuyo: whole mm)
+    "topic_message_count",  # messages read differ from the count the bag's index states
     "steering_nonfinite",  # NaN / inf steering command (dropped from the targets)
     "steering_out_of_limits",  # beyond the car's steering limit (or the servo's range)
     "speed_nonfinite",  # NaN / inf odometry or commanded speed (dropped)
@@ -127,6 +129,8 @@ class IntegrityParams:
     clock_slew: float = 0.01
     # dvs_msgs event times: driver start + whole microseconds (rpg_dvs_ros); 0 = unchecked
     event_time_grid_ns: int = 1000
+    # scan ranges: urg_node publishes whole millimetres; 0 = unchecked
+    scan_range_grid_m: float = 0.001
     max_steering_rad: float = 0.4189  # the car's steering limit (f1tenth: 24 deg)
     servo_range: tuple[float, float] = (0.0, 1.0)  # servo commands outside are out of limits
     max_violations: dict[str, int] = field(
@@ -136,8 +140,8 @@ class IntegrityParams:
     def __post_init__(self) -> None:
         if self.event_time_tolerance_s < 0 or self.scan_stamp_tolerance_s < 0:
             raise ValueError("integrity tolerances must be >= 0")
-        if self.event_time_grid_ns < 0:
-            raise ValueError("event_time_grid_ns must be >= 0")
+        if self.event_time_grid_ns < 0 or self.scan_range_grid_m < 0:
+            raise ValueError("event_time_grid_ns and scan_range_grid_m must be >= 0")
         if not 0.0 <= self.clock_slew < 1.0:
             raise ValueError("clock_slew must be in [0, 1)")
         if self.max_steering_rad <= 0:

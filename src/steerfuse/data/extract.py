@@ -453,6 +453,16 @@ def _merge_reports(plan: BagPlan, n_pairs: int, reports: list[dict], params: Par
             else:
                 depth[key] = depth.get(key, 0) + value
         counters.merge(r["events"])
+    ev_topic = plan.topics.roles["events"] or ""
+    stated = plan.event_messages
+    if stated is not None and counters.packets != stated:
+        violations.add(
+            ev_topic,
+            "topic_message_count",
+            abs(stated - counters.packets),
+            -1,
+            f"{counters.packets} event messages read, the bag's index states {stated}",
+        )
     check_violations(violations, plan.path, params)
     limit = params.extract.pairing.max_empty_window_fraction
     if n_pairs and depth["empty_windows"] > limit * n_pairs:

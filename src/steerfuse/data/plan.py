@@ -56,6 +56,7 @@ class BagPlan:
     counts: dict[str, int] = field(default_factory=dict)
     violations: Violations = field(default_factory=Violations)  # of the first pass
     event_checks: EventChecks | None = None  # what the event packets must satisfy
+    event_messages: int | None = None  # event messages the bag's index states
 
     @property
     def n_pairs(self) -> int:
@@ -130,9 +131,14 @@ def plan_bag(bag: Bag, name: str, role: str, params: Params) -> BagPlan:
     bad = Violations()
     first_scan: tuple | None = None  # the fields every later scan must repeat
     servo_lo, servo_hi = integ.servo_range
+    grid = integ.scan_range_grid_m
     bag.verify_storage()
+    read: dict[str, int] = dict.fromkeys(role_of, 0)
+    last_time: dict[str, int] = {}
     for topic, time_ns, raw in bag.messages(sorted(role_of)):
         kind = role_of[topic]
+        read[topic] += 1
+        last_time[topic] = time_ns
         msg = bag.deserialize(raw, topics.types[kind], topic=topic, time_ns=time_ns)
         if kind == "scan":
             t, zero = _stamp_ns(msg.header, time_ns)
@@ -186,6 +192,20 @@ def plan_bag(bag: Bag, name: str, role: str, params: Params) -> BagPlan:
             neg = int(np.count_nonzero(r < 0))
             if neg:
                 bad.add(topic, "scan_negative_range", neg, time_ns, f"range {float(r.min())}")
+            if grid:
+                fin = np.isfinite(r)
+                on = r.copy()
+                on[fin] = (np.round(r[fin].astype(np.float64) / grid) * grid).astype(np.float32)
+                off = fin & (on != r)
+                if off.any():
+                    i = int(np.argmax(off))
+                    bad.add(
+                        topic,
+                        "scan_range_off_grid",
+                        int(off.sum()),
+                        time_ns,
+                        f"beam {i}: {float(r[i])!r} m is not on the {grid} m grid",
+                    )
             stamps.append(t)
             bag_times.append(time_ns)
         elif kind == "camera_info":
@@ -222,6 +242,16 @@ def plan_bag(bag: Bag, name: str, role: str, params: Params) -> BagPlan:
             odom_t.append(t)
             odom_v.append(v)
 
+    for topic, n in read.items():
+        stated = bag.topics[topic].count
+        if n != stated:
+            bad.add(
+                topic,
+                "topic_message_count",
+                abs(stated - n),
+                last_time.get(topic, 0),
+                f"{n} messages read, the bag's index states {stated}",
+            )
     scan_topic = topics.roles["scan"]
     if len(stamps) < 2:
         raise SteerfuseError(
@@ -362,4 +392,5 @@ def plan_bag(bag: Bag, name: str, role: str, params: Params) -> BagPlan:
         },
         violations=bad,
         event_checks=checks,
+        event_messages=bag.topics[ev_topic].count if ev_topic else None,
     )

@@ -64,4 +64,5 @@ class Lidar:
         t, _, _ = cast_pairs(origins, dirs, self.walls.a, self.walls.b, rays, segs)
         ranges = t + self.rng.normal(0.0, p.range_noise_m, self.n_beams)
         ranges = np.where(t > p.usable_range_m, np.inf, np.maximum(ranges, p.range_min_m))
-        return ranges.astype(np.float32)
+        # urg_node publishes whole millimetres (range_mm / 1000), as the real bags show
+        return (np.round(ranges * 1000.0) / 1000.0).astype(np.float32)
