@@ -157,9 +157,9 @@ class EventStream:
             return ev
         return self._check(ev, bag_time_ns, count)
 
-    def _check_grid(self, t: np.ndarray, bag_time_ns: int | None, count: bool) -> None:
+    def _check_grid(self, t: np.ndarray, t0: int, bag_time_ns: int | None, count: bool) -> None:
+        """Count events off the stream's time grid (`t0`: the packet's earliest time)."""
         grid = self.checks.time_grid_ns
-        t0 = int(t[0])
         if self._grid_phase is None:
             self._grid_phase = t0 % grid
         d = np.subtract(t, t0).view(np.uint64)
@@ -223,8 +223,6 @@ class EventStream:
                     f"{c.width}x{c.height} sensor",
                 )
             bad = off if bad is None else bad | off
-        if self._odd:
-            self._check_grid(t, bag_time_ns, count)
         if ev.bad_polarity and count:
             self._note("event_bad_polarity", ev.bad_polarity, bag_time_ns, "bool byte > 1")
         if bad is not None:
@@ -236,6 +234,8 @@ class EventStream:
             if len(t) == 0:
                 return ev
             tmin, tmax = (int(t[0]), int(t[-1])) if sorted_ else (int(t.min()), int(t.max()))
+        if self._odd:
+            self._check_grid(t, tmin, bag_time_ns, count)
         last = self._last_t
         if last is not None and tmin < last:
             early = t < last

@@ -110,6 +110,7 @@ def _event_size(bag: Bag, topic: str, msgtype: str) -> tuple[int, int]:
 def plan_bag(bag: Bag, name: str, role: str, params: Params) -> BagPlan:
     """Read everything but the events of `bag` and decide its pairs (see module doc)."""
     ex = params.extract
+    bag.verify_storage()
     topics = resolve_topics(bag, params.topics, ex.pairing.steering_source)
     notes = list(bag.notes) + topics.notes
     path = str(bag.path)
@@ -132,7 +133,6 @@ def plan_bag(bag: Bag, name: str, role: str, params: Params) -> BagPlan:
     first_scan: tuple | None = None  # the fields every later scan must repeat
     servo_lo, servo_hi = integ.servo_range
     grid = integ.scan_range_grid_m
-    bag.verify_storage()
     read: dict[str, int] = dict.fromkeys(role_of, 0)
     last_time: dict[str, int] = {}
     for topic, time_ns, raw in bag.messages(sorted(role_of)):
