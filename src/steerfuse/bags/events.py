@@ -40,6 +40,10 @@ class Events:
     polarity: np.ndarray  # uint8, 0 or 1
     t_ns: np.ndarray  # int64
     bad_polarity: int = 0  # polarity bytes other than 0 / 1 (read as 1; damage or a bad driver)
+    # set by the integrity checks (`integrity.EventStream`), so that the pairer need not
+    # look again: every event on the sensor / times non-decreasing
+    on_sensor: bool = False
+    time_sorted: bool = False
 
     def __len__(self) -> int:
         return len(self.t_ns)

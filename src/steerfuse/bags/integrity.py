@@ -251,4 +251,4 @@ class EventStream:
             ev = replace(ev, t_ns=t)
             tmax = max(tmax, last)
         self._last_t = tmax if last is None else max(last, tmax)
-        return ev
+        return replace(ev, on_sensor=True, time_sorted=sorted_)

@@ -143,20 +143,36 @@ class WindowSplitter:
         self._unordered = False
         for a in range(0, n, step):
             b = a + step
-            self._add_block(ev.x[a:b], ev.y[a:b], ev.polarity[a:b], ev.t_ns[a:b], mine)
+            self._add_block(
+                ev.x[a:b],
+                ev.y[a:b],
+                ev.polarity[a:b],
+                ev.t_ns[a:b],
+                mine,
+                ev.on_sensor,
+                ev.time_sorted,
+            )
         c.unsorted_packets += mine and self._unordered
 
     def _add_block(
-        self, x: np.ndarray, y: np.ndarray, p: np.ndarray, t: np.ndarray, mine: bool
+        self,
+        x: np.ndarray,
+        y: np.ndarray,
+        p: np.ndarray,
+        t: np.ndarray,
+        mine: bool,
+        on_sensor: bool = False,
+        time_sorted: bool = False,
     ) -> None:
+        """One block of a packet; `on_sensor` / `time_sorted`: already checked upstream."""
         c = self.counters
-        mask = in_bounds(x, y, self.spec)
+        mask = None if on_sensor else in_bounds(x, y, self.spec)
         if mask is not None:
             c.off_sensor += int(len(t) - np.count_nonzero(mask)) if mine else 0
             x, y, p, t = x[mask], y[mask], p[mask], t[mask]
             if len(t) == 0:
                 return
-        tmin, tmax = int(t.min()), int(t.max())
+        tmin, tmax = (int(t[0]), int(t[-1])) if time_sorted else (int(t.min()), int(t.max()))
         c.t_min_ns = tmin if c.t_min_ns is None else min(c.t_min_ns, tmin)
         c.t_max_ns = tmax if c.t_max_ns is None else max(c.t_max_ns, tmax)
         b = self.bounds
@@ -174,7 +190,7 @@ class WindowSplitter:
         # assume time order, cut at the stamps, then verify each piece lies in its window
         cuts = np.searchsorted(t, b[k0 + 1 : k1 + 1], side="left")
         edges = np.concatenate([[0], cuts, [len(t)]])
-        if self._pieces_in_windows(t, edges, k0):
+        if time_sorted or self._pieces_in_windows(t, edges, k0):
             idx = None
             for j in range(k1 - k0 + 1):
                 s, e = edges[j], edges[j + 1]
