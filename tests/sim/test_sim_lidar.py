@@ -43,8 +43,12 @@ def test_motion_during_the_sweep_is_in_the_ranges():
     ranges = lidar.scan(poses)
     left = np.argmin(np.abs(lidar.angles - np.pi / 2))
     right = np.argmin(np.abs(lidar.angles + np.pi / 2))
-    assert ranges[left] == pytest.approx(1.1 - poses[left, 1], abs=1e-4)
-    assert ranges[right] == pytest.approx(1.1 + poses[right, 1], abs=1e-4)
+    assert ranges[left] == pytest.approx(
+        1.1 - poses[left, 1], abs=5.01e-4
+    )  # urg_node publishes whole mm
+    assert ranges[right] == pytest.approx(
+        1.1 + poses[right, 1], abs=5.01e-4
+    )  # urg_node publishes whole mm
 
 
 @pytest.mark.parametrize("name", ["oval", "random"])
