@@ -5,12 +5,14 @@ from __future__ import annotations
 
 import shutil
 
+import pytest
 import yaml
 from export_workspace import PARAMS, VARIANT
 
 from kill9 import kill_midway, steerfuse, temporaries
 
 
+@pytest.mark.slow  # a killed and a whole export of a 37 MB model
 def test_export_killed_then_rerun_is_identical(workspace, tmp_path) -> None:
     root = tmp_path / "ws"
     shutil.copytree(workspace.root, root, ignore=shutil.ignore_patterns("mlruns", "mlflow.db"))
