@@ -21,6 +21,7 @@ from steerfuse.bags.event_packet import (
     event_packet_size,
 )
 from steerfuse.bags.events import EventDecodeError, decode_event_array
+from steerfuse.bags.integrity import EventChecks, Violations
 from steerfuse.bags.reader import Bag
 from steerfuse.config import Params
 from steerfuse.data.cleansing import active_span, idle_masks
@@ -53,6 +54,9 @@ class BagPlan:
     speed_source: str
     notes: list[str] = field(default_factory=list)
     counts: dict[str, int] = field(default_factory=dict)
+    violations: Violations = field(default_factory=Violations)  # of the first pass
+    event_checks: EventChecks | None = None  # what the event packets must satisfy
+    event_messages: int | None = None  # event messages the bag's index states
 
     @property
     def n_pairs(self) -> int:
@@ -106,6 +110,7 @@ def _event_size(bag: Bag, topic: str, msgtype: str) -> tuple[int, int]:
 def plan_bag(bag: Bag, name: str, role: str, params: Params) -> BagPlan:
     """Read everything but the events of `bag` and decide its pairs (see module doc)."""
     ex = params.extract
+    bag.verify_storage()
     topics = resolve_topics(bag, params.topics, ex.pairing.steering_source)
     notes = list(bag.notes) + topics.notes
     path = str(bag.path)
@@ -123,8 +128,17 @@ def plan_bag(bag: Bag, name: str, role: str, params: Params) -> BagPlan:
     servo_val: list[float] = []
     odom_t: list[int] = []
     odom_v: list[float] = []
+    integ = ex.integrity
+    bad = Violations()
+    first_scan: tuple | None = None  # the fields every later scan must repeat
+    servo_lo, servo_hi = integ.servo_range
+    grid = integ.scan_range_grid_m
+    read: dict[str, int] = dict.fromkeys(role_of, 0)
+    last_time: dict[str, int] = {}
     for topic, time_ns, raw in bag.messages(sorted(role_of)):
         kind = role_of[topic]
+        read[topic] += 1
+        last_time[topic] = time_ns
         msg = bag.deserialize(raw, topics.types[kind], topic=topic, time_ns=time_ns)
         if kind == "scan":
             t, zero = _stamp_ns(msg.header, time_ns)
@@ -163,6 +177,35 @@ def plan_bag(bag: Bag, name: str, role: str, params: Params) -> BagPlan:
                     topic=topic,
                     time_ns=time_ns,
                 )
+            fixed = (
+                float(msg.angle_max),
+                float(msg.range_min),
+                float(msg.range_max),
+                float(msg.scan_time),
+                float(msg.time_increment),
+            )
+            if first_scan is None:
+                first_scan = fixed
+            elif fixed != first_scan and not np.allclose(fixed, first_scan, equal_nan=True):
+                bad.add(topic, "scan_geometry", 1, time_ns, f"{fixed} vs first {first_scan}")
+            r = np.asarray(msg.ranges, np.float32)
+            neg = int(np.count_nonzero(r < 0))
+            if neg:
+                bad.add(topic, "scan_negative_range", neg, time_ns, f"range {float(r.min())}")
+            if grid:
+                fin = np.isfinite(r)
+                on = r.copy()
+                on[fin] = (np.round(r[fin].astype(np.float64) / grid) * grid).astype(np.float32)
+                off = fin & (on != r)
+                if off.any():
+                    i = int(np.argmax(off))
+                    bad.add(
+                        topic,
+                        "scan_range_off_grid",
+                        int(off.sum()),
+                        time_ns,
+                        f"beam {i}: {float(r[i])!r} m is not on the {grid} m grid",
+                    )
             stamps.append(t)
             bag_times.append(time_ns)
         elif kind == "camera_info":
@@ -170,18 +213,45 @@ def plan_bag(bag: Bag, name: str, role: str, params: Params) -> BagPlan:
                 info = _camera_from_info(msg) or False
         elif kind == "ackermann":
             t, _ = _stamp_ns(msg.header, time_ns)
+            steer, speed = float(msg.drive.steering_angle), float(msg.drive.speed)
+            if not (math.isfinite(steer) and math.isfinite(speed)):
+                kind_ = "steering_nonfinite" if not math.isfinite(steer) else "speed_nonfinite"
+                bad.add(topic, kind_, 1, time_ns, f"steering {steer}, speed {speed}")
+                continue
+            if abs(steer) > integ.max_steering_rad * (1 + 1e-6):
+                bad.add(topic, "steering_out_of_limits", 1, time_ns, f"{steer:.4f} rad")
             ack_t.append(t)
-            ack_steer.append(float(msg.drive.steering_angle))
-            ack_speed.append(float(msg.drive.speed))
+            ack_steer.append(steer)
+            ack_speed.append(speed)
         elif kind == "servo":
+            value = float(msg.data)
+            if not math.isfinite(value):
+                bad.add(topic, "steering_nonfinite", 1, time_ns, f"servo {value}")
+                continue
+            if not servo_lo <= value <= servo_hi:
+                bad.add(topic, "steering_out_of_limits", 1, time_ns, f"servo {value:.4f}")
             servo_t.append(time_ns)  # std_msgs/Float64 has no header
-            servo_val.append(float(msg.data))
+            servo_val.append(value)
         elif kind == "odom":
             t, _ = _stamp_ns(msg.header, time_ns)
-            odom_t.append(t)
             lin = msg.twist.twist.linear
-            odom_v.append(math.hypot(float(lin.x), float(lin.y)))
+            v = math.hypot(float(lin.x), float(lin.y))
+            if not math.isfinite(v):
+                bad.add(topic, "speed_nonfinite", 1, time_ns, f"odometry speed {v}")
+                continue
+            odom_t.append(t)
+            odom_v.append(v)
 
+    for topic, n in read.items():
+        stated = bag.topics[topic].count
+        if n != stated:
+            bad.add(
+                topic,
+                "topic_message_count",
+                abs(stated - n),
+                last_time.get(topic, 0),
+                f"{n} messages read, the bag's index states {stated}",
+            )
     scan_topic = topics.roles["scan"]
     if len(stamps) < 2:
         raise SteerfuseError(
@@ -275,7 +345,26 @@ def plan_bag(bag: Bag, name: str, role: str, params: Params) -> BagPlan:
         else:
             why = "no steering command within pairing.target_tolerance_s of any scan"
         raise SteerfuseError(f"no pair left of {n_pairs} ({why})", file=path, topic=scan_topic)
-    offset = int(np.median(np.asarray(bag_times, np.int64) - scan_stamps))
+    lag = np.asarray(bag_times, np.int64) - scan_stamps
+    offset = int(np.median(lag))
+    far = np.abs(lag - offset) > round(integ.scan_stamp_tolerance_s * 1e9)
+    if far.any():
+        i = int(np.argmax(far))
+        bad.add(
+            scan_topic or "",
+            "scan_stamp_vs_bag_time",
+            int(far.sum()),
+            int(bag_times[i]),
+            f"stamp {scan_stamps[i] / 1e9:.6f}s, {(lag[i] - offset) / 1e9:+.3f}s off the bag clock",
+        )
+    checks = EventChecks(
+        width=width,
+        height=height,
+        tolerance_ns=round(integ.event_time_tolerance_s * 1e9),
+        clock_offset_ns=offset,
+        clock_slew=integ.clock_slew,
+        time_grid_ns=integ.event_time_grid_ns,
+    )
     return BagPlan(
         path=path,
         name=name,
@@ -301,4 +390,7 @@ def plan_bag(bag: Bag, name: str, role: str, params: Params) -> BagPlan:
             "odometry_messages": len(odom_t),
             "zero_stamps": zero_stamps,
         },
+        violations=bad,
+        event_checks=checks,
+        event_messages=bag.topics[ev_topic].count if ev_topic else None,
     )
