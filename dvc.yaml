@@ -35,74 +35,79 @@ stages:
     outs:
       - ${paths.dataset}
 
+  # one run per row and seed (train.seeds): stage train@ROW-SEED writes models/ROW@sSEED
   train:
-    foreach: ${train.variants}
-    do:
-      cmd: steerfuse train --variant ${item}
-      deps:
-        - ${paths.dataset}
-        - src/steerfuse/models
-        - src/steerfuse/preprocess/normalise.py
-        - src/steerfuse/training/augment.py
-        - src/steerfuse/training/batchnorm.py
-        - src/steerfuse/training/data.py
-        - src/steerfuse/training/fit.py
-        - src/steerfuse/training/losses.py
-        - src/steerfuse/training/module.py
-        - src/steerfuse/training/state.py
-      params:
-        - model
-        - train.epochs
-        - train.batch_size
-        - train.eval_batch_size
-        - train.seed
-        - train.kl_weight
-        - train.flip_p
-        - train.max_train_pairs
-        - train.bn_recalibration_pairs
-        - train.bn_momentum
-        - train.optimiser
-        - train.normalisation
-        - train.deterministic
-      outs:
-        # model.ckpt (best epoch on the validation split), normalisation.json, train.json.
-        # Work in progress lives in models/.resume/NAME (not an output, so an interrupted
-        # `dvc repro` resumes it instead of DVC deleting it).
-        - ${paths.models}/${item}
+    matrix:
+      variant: ${train.variants}
+      seed: ${train.seeds}
+    cmd: steerfuse train --variant ${item.variant} --seed ${item.seed}
+    deps:
+      - ${paths.dataset}
+      - src/steerfuse/models
+      - src/steerfuse/preprocess/normalise.py
+      - src/steerfuse/training/augment.py
+      - src/steerfuse/training/batchnorm.py
+      - src/steerfuse/training/data.py
+      - src/steerfuse/training/fit.py
+      - src/steerfuse/training/losses.py
+      - src/steerfuse/training/module.py
+      - src/steerfuse/training/state.py
+    params:
+      - model
+      - train.epochs
+      - train.batch_size
+      - train.eval_batch_size
+      - train.gradient_clip_val
+      - train.rows
+      - train.kl_weight
+      - train.flip_p
+      - train.max_train_pairs
+      - train.bn_recalibration_pairs
+      - train.bn_momentum
+      - train.optimiser
+      - train.normalisation
+      - train.deterministic
+    outs:
+      # model.ckpt (best epoch on the validation split), normalisation.json, train.json.
+      # Work in progress lives in models/.resume/NAME (not an output, so an interrupted
+      # `dvc repro` resumes it instead of DVC deleting it).
+      - ${paths.models}/${item.variant}@s${item.seed}
 
   evaluate:
-    foreach: ${train.variants}
-    do:
-      cmd: steerfuse evaluate --variant ${item}
-      deps:
-        - ${paths.dataset}
-        - ${paths.models}/${item}
-        - src/steerfuse/training/evaluate.py
-        - src/steerfuse/training/metrics.py
-        - src/steerfuse/training/plots.py
-      params:
-        - train.eval_batch_size
-      metrics:
-        - ${paths.metrics}/${item}.json:
-            cache: false
-      plots:
-        - ${paths.plots}/${item}/test_predictions.csv:
-            cache: false
-            template: scatter
-            x: truth_deg
-            y: prediction_deg
-            x_label: ground truth [deg]
-            y_label: prediction [deg]
-            title: ${item} - predicted against true steering, test bags
-        - ${paths.plots}/${item}/test_predictions.png:
-            cache: false
+    matrix:
+      variant: ${train.variants}
+      seed: ${train.seeds}
+    cmd: steerfuse evaluate --variant ${item.variant} --seed ${item.seed}
+    deps:
+      - ${paths.dataset}
+      - ${paths.models}/${item.variant}@s${item.seed}
+      - src/steerfuse/training/evaluate.py
+      - src/steerfuse/training/metrics.py
+      - src/steerfuse/training/plots.py
+    params:
+      - train.eval_batch_size
+    metrics:
+      - ${paths.metrics}/${item.variant}@s${item.seed}.json:
+          cache: false
+    plots:
+      - ${paths.plots}/${item.variant}@s${item.seed}/test_predictions.csv:
+          cache: false
+          template: scatter
+          x: truth_deg
+          y: prediction_deg
+          x_label: ground truth [deg]
+          y_label: prediction [deg]
+          title: ${item.variant} seed ${item.seed} - predicted against true steering, test bags
+      - ${paths.plots}/${item.variant}@s${item.seed}/test_predictions.png:
+          cache: false
 
   export:
     foreach: ${train.variants}
     do:
-      cmd: steerfuse export --variant ${item} --force
+      # the car gets the first seed's run
+      cmd: steerfuse export --variant ${item} --seed ${train.seeds[0]} --force
       deps:
-        - ${paths.models}/${item}
+        - ${paths.models}/${item}@s${train.seeds[0]}
         - ${paths.dataset}
         - src/steerfuse/export
         - src/steerfuse/runtime
@@ -138,9 +143,18 @@ stages:
       # every metrics/NAME.json (and metrics/bench/NAME.json once the runtime benchmark
       # stage writes them there: the CPU FPS column)
       - ${paths.metrics}
+      # test predictions of every (row, seed): the paired bootstrap
+      - ${paths.plots}
       - src/steerfuse/report.py
+      - src/steerfuse/report_stats.py
     params:
       - train.variants
+      - train.seeds
+      - train.rows
+      - train.gradient_clip_val
+      - train.optimiser.lr
+      - train.optimiser.weight_decay
+      - report
     outs:
       - ${paths.reports}/table1.md:
           cache: false
@@ -150,20 +164,20 @@ stages:
           cache: false
 
 plots:
-  - Test steering over time (ground truth and prediction per row):
+  - Test steering over time (ground truth and prediction per row, seed 0):
       template: linear
       x: pair
       x_label: test pair (bags in order)
       y_label: steering [deg]
       y:
-        plots/event/test_predictions.csv: [truth_deg, prediction_deg]
-        plots/lidar/test_predictions.csv: [truth_deg, prediction_deg]
-        plots/output/test_predictions.csv: [truth_deg, prediction_deg]
-        plots/ramnet/test_predictions.csv: [truth_deg, prediction_deg]
-        plots/fpn/test_predictions.csv: [truth_deg, prediction_deg]
-        plots/efnet/test_predictions.csv: [truth_deg, prediction_deg]
-        plots/drfuser/test_predictions.csv: [truth_deg, prediction_deg]
-        plots/cmx/test_predictions.csv: [truth_deg, prediction_deg]
-        plots/renet/test_predictions.csv: [truth_deg, prediction_deg]
-        plots/safusion/test_predictions.csv: [truth_deg, prediction_deg]
-        plots/ours/test_predictions.csv: [truth_deg, prediction_deg]
+        plots/event@s0/test_predictions.csv: [truth_deg, prediction_deg]
+        plots/lidar@s0/test_predictions.csv: [truth_deg, prediction_deg]
+        plots/output@s0/test_predictions.csv: [truth_deg, prediction_deg]
+        plots/ramnet@s0/test_predictions.csv: [truth_deg, prediction_deg]
+        plots/fpn@s0/test_predictions.csv: [truth_deg, prediction_deg]
+        plots/efnet@s0/test_predictions.csv: [truth_deg, prediction_deg]
+        plots/drfuser@s0/test_predictions.csv: [truth_deg, prediction_deg]
+        plots/cmx@s0/test_predictions.csv: [truth_deg, prediction_deg]
+        plots/renet@s0/test_predictions.csv: [truth_deg, prediction_deg]
+        plots/safusion@s0/test_predictions.csv: [truth_deg, prediction_deg]
+        plots/ours@s0/test_predictions.csv: [truth_deg, prediction_deg]

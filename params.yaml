@@ -249,7 +249,9 @@ train:
   epochs: 2
   batch_size: 16
   eval_batch_size: 64
-  seed: 0
+  seeds: [0]                  # one run per row and seed (models/ROW@sSEED); the report's
+                              # mean ± std and bootstrap intervals over them
+  gradient_clip_val: 0.0      # Lightning's clipping of the gradients' global L2 norm; 0 = off
   kl_weight: 0.25             # loss = MSE + kl_weight * (KL_sym(f_S, f_D) + KL_sym(f_S, f_E))
   flip_p: 0.3                 # horizontal flip of depth + events, angle negated
   max_train_pairs: 320        # 0 = all training pairs; else an evenly spaced subset
@@ -265,6 +267,8 @@ train:
     eta_min: 0.0
   normalisation:              # steerfuse/preprocess/normalise.py (the car applies the same)
     event_log_channels: null  # null = every count channel of the representation
+    event_window: none        # none | nonzero: each window's non-zero log-counts standardised
+                              # on their own (E2VID), so inputs do not scale with event rate
     stats_pairs: 256          # training pairs the mean/std are estimated on
   compute:                    # Lightning: accelerator, devices per node, nodes, strategy
     accelerator: cpu
@@ -275,8 +279,16 @@ train:
     num_workers: 0            # DataLoader workers per process
     threads: 0                # torch intra-op threads (0 = torch's default)
     flush_denormal: true      # CPU: subnormal floats as zero (slow, and meaningless here)
+  rows: {}                    # per-row exceptions: NAME: {lr, weight_decay, gradient_clip_val,
+                              # why}; listed in Table I's notes
   progress: auto              # auto | bar | lines (one line per epoch; auto = bar on a TTY)
   deterministic: warn         # on | warn | off
+
+report:                       # Table I's error bars (steerfuse/report_stats.py)
+  reference: ours             # each row's test-RMSE difference to this row ...
+  bootstrap_resamples: 2000   # ... with a paired bootstrap over the test pairs
+  bootstrap_seed: 0
+  confidence: 0.95
 
 tracking:
   experiment: table1          # MLflow experiment = the pipeline's name

@@ -2,51 +2,54 @@
 # main pipeline's dataset, then the report. The same subcommands as the main pipeline, with
 # this folder's parameter file; paths are relative to the repository root (wdir).
 stages:
+  # one run per study run and seed (train.seeds here): train@RUN-SEED -> models/RUN@sSEED
   train:
-    foreach: ${study.runs}
-    do:
-      wdir: ../..
-      cmd: steerfuse train --run ${key} --params pipelines/ablation-components/params.yaml
-      deps:
-        - ${paths.dataset}
-        - src/steerfuse/models
-        - src/steerfuse/preprocess/normalise.py
-        - src/steerfuse/training/augment.py
-        - src/steerfuse/training/batchnorm.py
-        - src/steerfuse/training/data.py
-        - src/steerfuse/training/fit.py
-        - src/steerfuse/training/losses.py
-        - src/steerfuse/training/module.py
-        - src/steerfuse/training/state.py
-      params:
-        - model
-        - train
-        - pipelines/ablation-components/params.yaml:
-            - model
-            - train
-            - study.runs.${key}
-      outs:
-        - ${paths.models}/${key}
+    matrix:
+      run: ${study.runs}
+      seed: ${train.seeds}
+    wdir: ../..
+    cmd: steerfuse train --run ${item.run} --seed ${item.seed} --params pipelines/ablation-components/params.yaml
+    deps:
+      - ${paths.dataset}
+      - src/steerfuse/models
+      - src/steerfuse/preprocess/normalise.py
+      - src/steerfuse/training/augment.py
+      - src/steerfuse/training/batchnorm.py
+      - src/steerfuse/training/data.py
+      - src/steerfuse/training/fit.py
+      - src/steerfuse/training/losses.py
+      - src/steerfuse/training/module.py
+      - src/steerfuse/training/state.py
+    params:
+      - model
+      - train
+      - pipelines/ablation-components/params.yaml:
+          - model
+          - train
+          - study.runs.${item.run}
+    outs:
+      - ${paths.models}/${item.run}@s${item.seed}
 
   evaluate:
-    foreach: ${study.runs}
-    do:
-      wdir: ../..
-      cmd: steerfuse evaluate --run ${key} --params pipelines/ablation-components/params.yaml
-      deps:
-        - ${paths.dataset}
-        - ${paths.models}/${key}
-        - src/steerfuse/training/evaluate.py
-        - src/steerfuse/training/metrics.py
-        - src/steerfuse/training/plots.py
-      params:
-        - train.eval_batch_size
-      metrics:
-        - ${paths.metrics}/${key}.json:
-            cache: false
-      plots:
-        - ${paths.plots}/${key}/test_predictions.png:
-            cache: false
+    matrix:
+      run: ${study.runs}
+      seed: ${train.seeds}
+    wdir: ../..
+    cmd: steerfuse evaluate --run ${item.run} --seed ${item.seed} --params pipelines/ablation-components/params.yaml
+    deps:
+      - ${paths.dataset}
+      - ${paths.models}/${item.run}@s${item.seed}
+      - src/steerfuse/training/evaluate.py
+      - src/steerfuse/training/metrics.py
+      - src/steerfuse/training/plots.py
+    params:
+      - train.eval_batch_size
+    metrics:
+      - ${paths.metrics}/${item.run}@s${item.seed}.json:
+          cache: false
+    plots:
+      - ${paths.plots}/${item.run}@s${item.seed}/test_predictions.png:
+          cache: false
 
   report:
     wdir: ../..
@@ -57,6 +60,7 @@ stages:
     params:
       - pipelines/ablation-components/params.yaml:
           - study
+          - train.seeds
     outs:
       - ${paths.reports}/ablation-components.md:
           cache: false

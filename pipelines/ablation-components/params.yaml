@@ -29,6 +29,7 @@ model:
   fusion_dropout: 0.0
   decoder_dropout: 0.0
 train:
+  seeds: [0]                # one run per study run and seed (RUN@sSEED); DVC reads it here
   epochs: 6
   max_train_pairs: 0
   bn_momentum: 0.1          # ~50 steps an epoch: PyTorch's default (the reference's) suffices

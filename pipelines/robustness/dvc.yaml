@@ -6,10 +6,13 @@ stages:
     foreach: ${study.variants}
     do:
       wdir: ../..
-      cmd: steerfuse robustness --variant ${item} --params pipelines/robustness/params.yaml
+      # the first seed's run of the row (as the main pipeline exports it)
+      cmd: >-
+        steerfuse robustness --variant ${item} --seed ${train.seeds[0]}
+        --params pipelines/robustness/params.yaml
       deps:
         - ${paths.dataset}
-        - ${paths.models}/${item}
+        - ${paths.models}/${item}@s${train.seeds[0]}
         - src/steerfuse/data/perturb.py
         - src/steerfuse/preprocess
         - src/steerfuse/training/robustness.py

@@ -19,6 +19,9 @@ paths:
 tracking:
   experiment: robustness
 
+train:
+  seeds: [0]        # as the main params.yaml (DVC reads it here): the first seed's run is studied
+
 study:
   kind: robustness
   title: "Robustness: test RMSE under LiDAR-camera calibration error and sensor dropout"

@@ -14,8 +14,10 @@ from typing import Any
 
 from steerfuse.atomic import atomic_path, write_text_atomic
 from steerfuse.config import Params
+from steerfuse.config.train import run_name
 from steerfuse.models.reference import COMPONENT_ABLATION_RMSE, LATENT_RANK_RMSE
 from steerfuse.report import LABELS, fmt_num, read_json
+from steerfuse.report_stats import mean_std
 
 ABLATION_COLUMNS = (
     "run",
@@ -28,6 +30,8 @@ ABLATION_COLUMNS = (
     "rmse",
     "mae",
     "eva",
+    "seeds",
+    "rmse_std",
     "paper_rmse",
 )
 
@@ -64,8 +68,18 @@ def ablation_rows(params: Params, root: str | Path = ".") -> list[dict[str, Any]
     metrics_dir = Path(root) / params.paths.metrics
     rows = []
     for run, spec in params.study.runs.items():
-        m = read_json(metrics_dir / f"{run}.json") or {}
-        test = m.get("test") or {}
+        # every seed's evaluation (RUN@sSEED.json), else a run evaluated without --seed
+        found = [read_json(metrics_dir / f"{run_name(run, s)}.json") for s in params.train.seeds]
+        found = [m for m in found if m is not None] or [
+            m for m in [read_json(metrics_dir / f"{run}.json")] if m is not None
+        ]
+        m = found[0] if found else {}
+
+        def _agg(split: str, key: str, found=found) -> tuple[Any, Any]:
+            mean, std, _ = mean_std([(f.get(split) or {}).get(key) for f in found])
+            return mean, std
+
+        test = {k: _agg("test", k)[0] for k in ("rmse", "mae", "eva")}
         rows.append(
             {
                 "run": run,
@@ -74,10 +88,12 @@ def ablation_rows(params: Params, root: str | Path = ".") -> list[dict[str, Any]
                 "settings": ", ".join(f"{k}={v}" for k, v in spec.set.items()) or "-",
                 "params": m.get("params"),
                 "flops_trained_input": m.get("flops"),
-                "val_rmse": (m.get("val") or {}).get("rmse"),
+                "val_rmse": _agg("val", "rmse")[0],
                 "rmse": test.get("rmse"),
+                "rmse_std": _agg("test", "rmse")[1],
                 "mae": test.get("mae"),
                 "eva": test.get("eva"),
+                "seeds": len(found) or None,
                 "paper_rmse": paper_ablation_rmse(params, run),
                 "_epochs": m.get("epochs"),
                 "_input": m.get("input"),
@@ -110,8 +126,8 @@ def ablation_markdown(params: Params, rows: list[dict[str, Any]]) -> str:
         _setting_line(rows),
         "",
         "| Run | Configuration | Row | Settings | Params | GFLOPs (trained input) | Val RMSE "
-        "| RMSE | MAE | EVA | Paper RMSE |",
-        "|" + "---|" * 11,
+        "| RMSE | MAE | EVA | Seeds | Paper RMSE |",
+        "|" + "---|" * 12,
     ]
     for r in rows:
         cells = [
@@ -122,15 +138,18 @@ def ablation_markdown(params: Params, rows: list[dict[str, Any]]) -> str:
             "n/a" if r["params"] is None else f"{r['params'] / 1e6:.3f}M",
             "n/a" if r["flops_trained_input"] is None else f"{r['flops_trained_input'] / 1e9:.3f}",
             fmt_num(r["val_rmse"], ".3f"),
-            fmt_num(r["rmse"], ".3f"),
+            fmt_num(r["rmse"], ".3f")
+            + ("" if r.get("rmse_std") is None else f" ± {r['rmse_std']:.3f}"),
             fmt_num(r["mae"], ".3f"),
             fmt_num(r["eva"], ".3f"),
+            fmt_num(r.get("seeds"), "d"),
             fmt_num(r["paper_rmse"], ".3f"),
         ]
         lines.append("| " + " | ".join(cells) + " |")
     lines += [
         "",
-        "RMSE and MAE in degrees of steering on the test bags; EVA = explained variance.",
+        "RMSE and MAE in degrees of steering on the test bags; EVA = explained variance; "
+        "mean (RMSE: ± standard deviation) over the seeds run (`train.seeds`).",
         "",
     ]
     return "\n".join(lines)

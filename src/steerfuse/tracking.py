@@ -207,6 +207,8 @@ def open_run(
             tags={
                 "steerfuse.variant": variant,
                 "steerfuse.run": name or variant,
+                # runs of one row over train.seeds share steerfuse.variant: group by it in the UI
+                "steerfuse.seed": str(params.train.seed),
                 "steerfuse.pipeline": cfg.experiment,
                 _TAG_COMMIT: commit,
             },

@@ -81,3 +81,60 @@ def test_bad_inputs_are_refused() -> None:
         estimate_stats(_pairs(1), (5,))
     with pytest.raises(ValueError, match="no pairs"):
         estimate_stats([], (0,))
+
+
+def _window_reference(events: np.ndarray, log_channels: tuple[int, ...]) -> np.ndarray:
+    """Slow per-window loop: the count channels' non-zero log-counts to mean 0 / std 1."""
+    out = events.astype(np.float64).copy()
+    idx = list(log_channels)
+    flat_windows = out.reshape(-1, *out.shape[-3:])
+    for w in flat_windows:
+        counts = np.log1p(w[idx])
+        values = counts[counts > 0]
+        if values.size:
+            std = values.std() if values.std() > 1e-6 else 1.0
+            counts = np.where(counts > 0, (counts - values.mean()) / std, 0.0)
+        w[idx] = counts
+    return flat_windows.reshape(out.shape)
+
+
+def test_window_conditioning_matches_a_per_window_loop() -> None:
+    pairs = _pairs(4)
+    events = np.stack([e for _, e in pairs])
+    events[1, :2] = 0.0  # an empty window stays zero, no NaN
+    events[2, :2] *= 0.0
+    events[2, 0, 1, 1] = 3.0  # a single event: centred only
+    stats = NormStats(0.5, 0.25, (0.0, 0.0, 0.0), (1.0, 1.0, 1.0), (0, 1), window="nonzero")
+    got = normalise_events(events, stats)
+    want = _window_reference(events, (0, 1))
+    np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-6)
+    assert np.isfinite(got).all() and not got[1, :2].any()
+    # the time surface is not a count channel: untouched
+    np.testing.assert_array_equal(got[:, 2], events[:, 2])
+
+
+def test_window_conditioning_does_not_grow_with_the_event_rate() -> None:
+    """What it is for: a window with far more events gives inputs on the same scale, where
+    global statistics alone let them grow with the rate."""
+    pairs = _pairs(16)
+    busy = [(d, np.concatenate([e[:2] * 6.0, e[2:]])) for d, e in pairs]
+    for window, bound in (("none", None), ("nonzero", 0.05)):
+        stats = estimate_stats(pairs, (0, 1), window)
+        assert stats.window == window
+        calm = np.stack([normalise_events(e, stats)[:2] for _, e in pairs])
+        loud = np.stack([normalise_events(e, stats)[:2] for _, e in busy])
+        growth = abs(loud.mean() - calm.mean())
+        if bound is None:
+            assert growth > 1.0  # log-counts shifted by log(6): > 1 std of the training pairs
+        else:
+            assert growth < bound
+
+
+def test_window_mode_travels_with_the_stats_and_old_records_mean_none() -> None:
+    stats = estimate_stats(_pairs(3), (0, 1), "nonzero")
+    again = NormStats.from_dict(json.loads(json.dumps(stats.to_dict())))
+    assert again == stats and again.window == "nonzero"
+    old = {k: v for k, v in stats.to_dict().items() if k != "window"}
+    assert NormStats.from_dict(old).window == "none"
+    with pytest.raises(ValueError, match="window"):
+        NormStats(0.5, 0.25, (0.0,), (1.0,), (0,), window="clip")

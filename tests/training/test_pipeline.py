@@ -99,7 +99,8 @@ def test_report_lists_trained_rows_beside_the_paper(trained) -> None:
     assert "| Ours | 8.919M | 8.919M |" in md
     assert "| LiDAR only | n/a | 4.828M | n/a |" in md  # listed, not trained here
     table = list(csv.DictReader((root / "reports" / "table1.csv").open()))
-    assert [r["variant"] for r in table] == ["lidar", "ours"]
+    # the rows, then the "predict the training mean" reference row
+    assert [r["variant"] for r in table] == ["lidar", "ours", "mean"]
     ours = json.loads((root / "metrics" / "ours.json").read_text())
     assert float(table[1]["rmse"]) == pytest.approx(ours["test"]["rmse"])
     assert float(table[1]["paper_rmse"]) == 1.282 and table[1]["cpu_fps"] == ""
@@ -172,7 +173,7 @@ def test_report_flags_a_row_whose_predictions_diverge(trained) -> None:
         ours = next(line for line in md.splitlines() if line.startswith("| Ours |"))
         assert " ⚠ |" in ours
         assert (
-            f"⚠ Diverged: test predictions beyond 2 x the largest true angle (±{truth:.1f} deg): Ours (up to {40 * truth:.3g} deg)"
+            f"⚠ Diverged: test predictions beyond 2 x the largest true angle (±{truth:.1f} deg) in at least one seed: Ours (up to {40 * truth:.3g} deg)"
             in md
         )
     finally:

@@ -32,23 +32,48 @@ def add_target_arguments(parser: argparse.ArgumentParser, verb: str) -> None:
         help="a run of the parameter file's study (study.runs), e.g. r16: its row with its "
         "settings, under its own name",
     )
+    parser.add_argument(
+        "--seed",
+        type=int,
+        metavar="S",
+        help="train/evaluate the run of seed S, named NAME@sS (the DVC stages pass one of "
+        "train.seeds); without it: seed train.seeds[0], named NAME",
+    )
     add_params_argument(parser)
     add_root_argument(parser)
 
 
+def with_seed(params, name: str, seed: int | None):
+    """(params, name) of `name`'s run with seed `seed` (None: the first of train.seeds)."""
+    import dataclasses
+
+    from steerfuse.config.train import run_name
+
+    train = params.train
+    chosen = train.seeds[0] if seed is None else seed
+    if chosen < 0:
+        from steerfuse.errors import SteerfuseError
+
+        raise SteerfuseError(f"--seed must not be negative, got {seed}")
+    params = dataclasses.replace(params, train=dataclasses.replace(train, seed=chosen))
+    return params, (name if seed is None else run_name(name, seed))
+
+
 def resolve_target(args: argparse.Namespace):
-    """(params, variant, name) for `--variant` / `--run`."""
+    """(params, variant, name) for `--variant` / `--run` (+ `--seed`)."""
     from steerfuse.config import load_params
     from steerfuse.errors import SteerfuseError
 
     if args.run is None:
         if args.variant is None:
             raise SteerfuseError("give --variant NAME (or --run NAME of a study)")
-        return load_params(args.params), args.variant, args.variant
+        params, name = with_seed(load_params(args.params), args.variant, args.seed)
+        return params, args.variant, name
     params = load_params(args.params, run=args.run)
     spec = params.study.run(args.run)
     if args.variant is not None and args.variant != spec.variant:
         raise SteerfuseError(
             f"run {args.run!r} trains {spec.variant!r}, not {args.variant!r}", file=args.params
         )
-    return params, spec.variant, args.run
+    params, name = with_seed(params, args.run, args.seed)
+    return params, spec.variant, name

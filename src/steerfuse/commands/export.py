@@ -9,6 +9,12 @@ from steerfuse.commands._common import add_params_argument, add_root_argument
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--variant", required=True, metavar="NAME", help="row to export, e.g. ours")
+    parser.add_argument(
+        "--seed",
+        type=int,
+        metavar="S",
+        help="use the run of seed S (models/NAME@sS, as `steerfuse train --seed S` names it)",
+    )
     add_params_argument(parser)
     add_root_argument(parser)
     parser.add_argument(
@@ -22,11 +28,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from steerfuse.config import load_params
+    from steerfuse.config.train import run_name
     from steerfuse.export.variant import export_variant
 
     params = load_params(args.params)
+    model = None if args.seed is None else run_name(args.variant, args.seed)
     report = export_variant(
-        params, args.variant, root=args.root, force=args.force, quantize=args.int8
+        params, args.variant, root=args.root, force=args.force, quantize=args.int8, model=model
     )
     par = report["parity"]
     print(

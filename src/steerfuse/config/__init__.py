@@ -13,6 +13,7 @@ from steerfuse.config.extract import ExtractParams
 from steerfuse.config.loader import from_mapping
 from steerfuse.config.model import ModelParams
 from steerfuse.config.overlay import read_params_mapping
+from steerfuse.config.report import ReportParams
 from steerfuse.config.robustness import RobustnessParams
 from steerfuse.config.runtime import ExportParams, QuantizationParams, RuntimeParams
 from steerfuse.config.sim import SimParams
@@ -49,6 +50,7 @@ class Params:
     runtime: RuntimeParams = field(default_factory=RuntimeParams)
     robustness: RobustnessParams = field(default_factory=RobustnessParams)
     study: StudyParams = field(default_factory=StudyParams)
+    report: ReportParams = field(default_factory=ReportParams)
 
 
 def load_params(
@@ -79,6 +81,7 @@ __all__ = [
     "Params",
     "Paths",
     "QuantizationParams",
+    "ReportParams",
     "RobustnessParams",
     "RuntimeParams",
     "Sequence",

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 # The Table I rows, in the paper's order: the default of `variants`. Plain strings (reading
@@ -50,6 +50,9 @@ class NormalisationParams:
 
     event_log_channels: tuple[int, ...] | None = None
     stats_pairs: int = 256
+    # per-window conditioning of the count channels: none | nonzero (each window's non-zero
+    # log-counts standardised on their own, so inputs do not scale with the event rate)
+    event_window: Literal["none", "nonzero"] = "none"
 
     def __post_init__(self) -> None:
         if self.stats_pairs < 1:
@@ -81,14 +84,52 @@ class ComputeParams:
 
 
 @dataclass(frozen=True)
+class RowSettings:
+    """What one row trains with differently from the shared recipe (`train.rows.NAME`).
+
+    Unset (null) keys keep the shared value. `why` is printed in Table I's notes, so a row's
+    special case is never silent.
+    """
+
+    lr: float | None = None
+    weight_decay: float | None = None
+    gradient_clip_val: float | None = None
+    why: str = ""
+
+    def __post_init__(self) -> None:
+        if self.lr is not None and self.lr <= 0:
+            raise ValueError("lr must be positive")
+        if self.weight_decay is not None and self.weight_decay < 0:
+            raise ValueError("weight_decay must not be negative")
+        if self.gradient_clip_val is not None and self.gradient_clip_val < 0:
+            raise ValueError("gradient_clip_val must not be negative")
+
+    def changes(self) -> dict[str, float]:
+        """The settings this row overrides, by their dotted key in `train`."""
+        out = {
+            "optimiser.lr": self.lr,
+            "optimiser.weight_decay": self.weight_decay,
+            "gradient_clip_val": self.gradient_clip_val,
+        }
+        return {k: v for k, v in out.items() if v is not None}
+
+
+@dataclass(frozen=True)
 class TrainParams:
-    """One training recipe for every Table I row."""
+    """One training recipe for every Table I row (`rows` names a row's exceptions)."""
 
     variants: tuple[str, ...] = TABLE1_ROWS
     epochs: int = 2
     batch_size: int = 16
     eval_batch_size: int = 64
+    # the seeds every row is trained with (one run per row and seed: `NAME@sSEED`)
+    seeds: tuple[int, ...] = (0,)
+    # the seed of this process's run: `steerfuse train --seed` sets it (default seeds[0])
     seed: int = 0
+    # Lightning's gradient clipping (global L2 norm) on every row; 0 = off
+    gradient_clip_val: float = 0.0
+    # per-row exceptions to the recipe (lr, weight decay, clipping), reported in Table I
+    rows: dict[str, RowSettings] = field(default_factory=dict)
     kl_weight: float = 0.25
     flip_p: float = 0.3
     # 0 = every training pair; otherwise an evenly spaced subset of that many pairs
@@ -123,8 +164,37 @@ class TrainParams:
             raise ValueError(f"bn_momentum must be in (0, 1], got {self.bn_momentum}")
         if not self.variants:
             raise ValueError("variants must list at least one row")
+        if not self.seeds or len(set(self.seeds)) != len(self.seeds):
+            raise ValueError("seeds must list at least one seed, none twice")
+        if any(s < 0 for s in self.seeds) or self.seed < 0:
+            raise ValueError("seeds must not be negative")
+        if self.gradient_clip_val < 0:
+            raise ValueError("gradient_clip_val must not be negative (0 = off)")
+        unknown = sorted(set(self.rows) - set(TABLE1_ROWS) - {"concat"})
+        if unknown:
+            raise ValueError(f"rows: {unknown[0]!r} is not a row (known: {', '.join(TABLE1_ROWS)})")
         if len(set(self.variants)) != len(self.variants):
             raise ValueError("variants must not repeat")
+
+    def for_row(self, variant: str) -> TrainParams:
+        """This recipe with `rows[variant]`'s exceptions applied (unchanged without any)."""
+        row = self.rows.get(variant)
+        if row is None:
+            return self
+        opt = replace(
+            self.optimiser,
+            lr=self.optimiser.lr if row.lr is None else row.lr,
+            weight_decay=(
+                self.optimiser.weight_decay if row.weight_decay is None else row.weight_decay
+            ),
+        )
+        clip = self.gradient_clip_val if row.gradient_clip_val is None else row.gradient_clip_val
+        return replace(self, optimiser=opt, gradient_clip_val=clip)
+
+
+def run_name(variant: str, seed: int) -> str:
+    """The name of one (row, seed) run: its model folder, metrics file and MLflow run."""
+    return f"{variant}@s{seed}"
 
 
 @dataclass(frozen=True)

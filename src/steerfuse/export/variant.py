@@ -185,8 +185,13 @@ def export_variant(
     root: str | Path = ".",
     force: bool = False,
     quantize: bool | None = None,
+    model: str | None = None,
 ) -> dict[str, Any]:
-    """Export the trained `variant` (see the module doc); returns the report (`NAME.json`)."""
+    """Export the trained `variant` (see the module doc); returns the report (`NAME.json`).
+
+    `model` names the trained run's folder in `models/` (e.g. `ours@s0`, the first seed's run
+    the pipeline deploys); default the variant. The exports keep the variant's name.
+    """
     import torch
 
     from steerfuse.data import open_dataset
@@ -209,7 +214,7 @@ def export_variant(
                 raise SteerfuseError("output exists (use --force to replace it)", file=str(p))
 
     started = time.perf_counter()
-    trained = load_trained(model_dir(params, variant, root))
+    trained = load_trained(model_dir(params, model or variant, root))
     if trained.module.variant != variant:
         raise SteerfuseError(
             f"checkpoint holds variant {trained.module.variant!r}, not {variant!r}",

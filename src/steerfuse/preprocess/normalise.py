@@ -11,7 +11,10 @@ independent of units and resolution:
 - depth: `(d - mean) / std` over pixels with a return (`d > 0`), zero pixels stay exactly zero
   (as in the reference); one mean/std for both depth maps of a pair;
 - events: channels listed in `log_channels` (the counts) are compressed with `log1p`, which
-  tames the heavy tail of busy pixels; then each channel is standardised `(x - mean_c) / std_c`.
+  tames the heavy tail of busy pixels; with `window: nonzero` those channels are then
+  standardised per window over their non-zero pixels, zeros kept at zero (as E2VID conditions
+  its voxel grids), so a window with more events than the training windows yields inputs of
+  the same scale; then each channel is standardised `(x - mean_c) / std_c`.
 
 The statistics are estimated once on training pairs (`estimate_stats`) and travel with the
 model (`NormStats.to_dict`, stored beside the checkpoint), like ImageNet's mean/std travel
@@ -27,6 +30,8 @@ from typing import Any
 import numpy as np
 
 _MIN_STD = 1e-6
+# per-window conditioning of the count channels (NormStats.window)
+WINDOW_MODES = ("none", "nonzero")
 
 
 @dataclass(frozen=True)
@@ -38,8 +43,13 @@ class NormStats:
     event_mean: tuple[float, ...]
     event_std: tuple[float, ...]
     log_channels: tuple[int, ...]
+    # "none": global statistics only; "nonzero": the count channels also standardised per
+    # window over their non-zero pixels before the global statistics (see module docstring)
+    window: str = "none"
 
     def __post_init__(self) -> None:
+        if self.window not in WINDOW_MODES:
+            raise ValueError(f"window must be one of {list(WINDOW_MODES)}, got {self.window!r}")
         if len(self.event_mean) != len(self.event_std):
             raise ValueError("event_mean and event_std must have one value per channel")
         if self.depth_std <= 0 or any(s <= 0 for s in self.event_std):
@@ -62,6 +72,8 @@ class NormStats:
             event_mean=tuple(float(v) for v in data["event_mean"]),
             event_std=tuple(float(v) for v in data["event_std"]),
             log_channels=tuple(int(v) for v in data["log_channels"]),
+            # models exported before per-window conditioning existed had none
+            window=str(data.get("window", "none")),
         )
 
 
@@ -72,11 +84,32 @@ def normalise_depth(depth: np.ndarray, stats: NormStats) -> np.ndarray:
     return np.where(depth > 0, scaled, np.float32(0.0)).astype(np.float32, copy=False)
 
 
-def _log_counts(events: np.ndarray, log_channels: tuple[int, ...]) -> np.ndarray:
+def _window_standardise(counts: np.ndarray) -> np.ndarray:
+    """(..., K, H, W) non-negative values: each window's non-zero entries (over its K channels
+    together) to mean 0 / std 1, zeros kept at zero; an empty window stays all zero."""
+    flat = counts.reshape(*counts.shape[:-3], -1).astype(np.float64)
+    hit = flat > 0
+    n = hit.sum(axis=-1, keepdims=True)
+    safe_n = np.maximum(n, 1)
+    mean = np.where(hit, flat, 0.0).sum(axis=-1, keepdims=True) / safe_n
+    var = np.where(hit, np.square(flat - mean), 0.0).sum(axis=-1, keepdims=True) / safe_n
+    # one non-zero value (or all equal): no spread to divide by, centring alone
+    std = np.where(var > _MIN_STD**2, np.sqrt(var), 1.0)
+    out = np.where(hit, (flat - mean) / std, 0.0)
+    return out.reshape(counts.shape).astype(np.float32)
+
+
+def _condition_counts(
+    events: np.ndarray, log_channels: tuple[int, ...], window: str = "none"
+) -> np.ndarray:
+    """log1p of the count channels, then (window "nonzero") their per-window standardisation."""
     out = np.array(events, dtype=np.float32, copy=True)
     if log_channels:
         idx = list(log_channels)
-        out[..., idx, :, :] = np.log1p(np.maximum(out[..., idx, :, :], 0.0))
+        counts = np.log1p(np.maximum(out[..., idx, :, :], 0.0))
+        if window == "nonzero":
+            counts = _window_standardise(counts)
+        out[..., idx, :, :] = counts
     return out
 
 
@@ -87,7 +120,7 @@ def normalise_events(events: np.ndarray, stats: NormStats) -> np.ndarray:
         raise ValueError(
             f"event frame has shape {events.shape}, expected (..., {stats.event_channels}, H, W)"
         )
-    out = _log_counts(events, stats.log_channels)
+    out = _condition_counts(events, stats.log_channels, stats.window)
     mean = np.asarray(stats.event_mean, dtype=np.float32)[:, None, None]
     std = np.asarray(stats.event_std, dtype=np.float32)[:, None, None]
     out -= mean
@@ -102,7 +135,9 @@ def normalise_pair(
 
 
 def estimate_stats(
-    pairs: Iterable[tuple[np.ndarray, np.ndarray]], log_channels: tuple[int, ...] = (0, 1)
+    pairs: Iterable[tuple[np.ndarray, np.ndarray]],
+    log_channels: tuple[int, ...] = (0, 1),
+    window: str = "none",
 ) -> NormStats:
     """Mean/std of depth returns and of (log-compressed) event channels over `pairs`.
 
@@ -125,7 +160,7 @@ def estimate_stats(
                 )
             e_sum = np.zeros(events.shape[0])
             e_sq = np.zeros(events.shape[0])
-        ev = _log_counts(events, tuple(log_channels)).astype(np.float64)
+        ev = _condition_counts(events, tuple(log_channels), window).astype(np.float64)
         flat = ev.reshape(ev.shape[0], -1)
         e_sum += flat.sum(axis=1)
         e_sq += np.square(flat).sum(axis=1)
@@ -150,4 +185,5 @@ def estimate_stats(
         event_mean=tuple(float(v) for v in e_mean),
         event_std=tuple(float(v) for v in e_std),
         log_channels=tuple(int(c) for c in log_channels),
+        window=window,
     )

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 import lightning.pytorch as pl
+import numpy as np
 import torch
 
 from steerfuse import tracking
@@ -16,7 +17,7 @@ from steerfuse.atomic import atomic_path
 from steerfuse.config import Params
 from steerfuse.errors import SteerfuseError
 from steerfuse.training.checkpoint import load_trained
-from steerfuse.training.data import PairsDataModule
+from steerfuse.training.data import PairsDataModule, open_split
 from steerfuse.training.fit import apply_compute, check_variant, dataset_info
 from steerfuse.training.metrics import METRIC_NAMES, steering_metrics
 from steerfuse.training.plots import plot_predictions
@@ -79,6 +80,11 @@ def prediction_rows(prediction, truth, t_ns, sequences) -> list[dict[str, Any]]:
     return rows
 
 
+def train_mean_deg(dataset_dir: Path) -> float:
+    """The mean steering angle of the training split (the "predict the mean" reference)."""
+    return float(np.mean(open_split(dataset_dir, "train").steering_deg))
+
+
 def open_trained(params: Params, variant: str, name: str, root: Path):
     """(dataset info, trained model) of row `variant` saved as `name`, ready to evaluate."""
     check_variant(variant)
@@ -139,6 +145,9 @@ def evaluate_variant(
             "dataset_manifest_sha256": data.manifest_sha256,
             # the report flags a row whose predictions leave any plausible angle
             "range": ranges,
+            # the report's reference row: predicting this constant for every test pair
+            "train_mean_deg": train_mean_deg(data.path),
+            "seed": params.train.seed,
         }
     )
 

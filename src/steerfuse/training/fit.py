@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import os
 import shutil
@@ -145,7 +146,7 @@ def _stats(dataset: Any, params: Params, resume: ResumeState) -> NormStats:
         return NormStats.from_dict(json.loads(saved.read_text()))
     norm = params.train.normalisation
     try:
-        return dataset_stats(dataset, norm.stats_pairs, norm.event_log_channels)
+        return dataset_stats(dataset, norm.stats_pairs, norm.event_log_channels, norm.event_window)
     except ValueError as exc:
         raise SteerfuseError(
             f"train.normalisation: {exc}", file=str(params.paths.dataset)
@@ -162,6 +163,8 @@ def _trainer(params: Params, resume: ResumeState, callbacks: list[Callback], bar
         strategy=cfg.compute.strategy,
         precision=cfg.compute.precision,
         deterministic=_DETERMINISTIC[cfg.deterministic],
+        # global L2 norm of all gradients; None = off
+        gradient_clip_val=cfg.gradient_clip_val or None,
         logger=False,
         callbacks=callbacks,
         enable_progress_bar=bar,
@@ -191,6 +194,9 @@ def train_variant(
     check_variant(variant)
     name = name or variant
     root = Path(root)
+    # this row's exceptions to the recipe (train.rows) applied once, here: the module, the
+    # trainer, the fingerprint and the MLflow parameters all see the settings it trains with
+    params = dataclasses.replace(params, train=params.train.for_row(variant))
     cfg = params.train
     data = dataset_info(params, root)
     rank = env_rank(cfg.compute.devices)

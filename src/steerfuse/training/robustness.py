@@ -42,10 +42,15 @@ def predict(network: torch.nn.Module, loader: DataLoader) -> tuple[torch.Tensor,
     return torch.cat(predictions), torch.cat(truths)
 
 
-def evaluate_robustness(params: Params, variant: str, *, root: str | Path = ".") -> dict[str, Any]:
-    """RMSE, MAE and EVA of `variant` at every grid point; writes and returns the results."""
+def evaluate_robustness(
+    params: Params, variant: str, *, root: str | Path = ".", model: str | None = None
+) -> dict[str, Any]:
+    """RMSE, MAE and EVA of `variant` at every grid point; writes and returns the results.
+
+    `model`: the trained run's folder in `models/` (e.g. `ours@s0`); default the variant.
+    """
     root = Path(root)
-    data, trained = open_trained(params, variant, variant, root)
+    data, trained = open_trained(params, variant, model or variant, root)
     test = open_split(data.path, "test")
     if len(test) == 0:
         raise SteerfuseError("the dataset has no test pairs", file=str(data.path))
