@@ -267,7 +267,7 @@ train:
     eta_min: 0.0
   normalisation:              # steerfuse/preprocess/normalise.py (the car applies the same)
     event_log_channels: null  # null = every count channel of the representation
-    event_window: none        # none | nonzero: each window's non-zero log-counts standardised
+    event_window: nonzero     # none | nonzero: each window's non-zero log-counts standardised
                               # on their own (E2VID), so inputs do not scale with event rate
     stats_pairs: 256          # training pairs the mean/std are estimated on
   compute:                    # Lightning: accelerator, devices per node, nodes, strategy

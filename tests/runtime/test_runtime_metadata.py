@@ -79,6 +79,14 @@ def test_round_trip_builds_the_preprocess_objects() -> None:
     np.testing.assert_array_equal(pre.camera_model.K, np.asarray(record().camera["K"]))
     assert pre.scan_geometry.angle_increment == 0.00436 and pre.beams == 1081
     assert pre.stats.event_channels == 3
+    assert pre.stats.window == "none"  # a record from before per-window conditioning
+
+
+def test_per_window_conditioning_travels_to_the_car() -> None:
+    """The car's runner normalises with `pre.stats`: the mode must come back from the file."""
+    pre = read_metadata(props(record(normalisation__window="nonzero")))
+    assert pre.stats.window == "nonzero"
+    assert json.loads(pre.to_json())["normalisation"]["window"] == "nonzero"
 
 
 @pytest.mark.parametrize(
@@ -113,6 +121,7 @@ def test_foreign_or_broken_metadata_is_refused(metadata: dict, fragment: str) ->
         ({"camera__width": 346}, "camera is 346x65, the event sensor 86x65"),
         ({"camera__D": [0.1, 0.2, 0.3]}, "D hold 4, 5, 8, 12 or 14 values"),
         ({"scan__beams": 0}, "scan layout: 0 beams"),
+        ({"normalisation__window": "clip"}, "window must be one of"),
     ],
 )
 def test_inconsistent_records_are_refused(changes: dict, fragment: str) -> None:

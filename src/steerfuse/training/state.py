@@ -40,7 +40,9 @@ def file_sha256(path: str | Path) -> str:
 def fingerprint(params: Params, variant: str, dataset_hash: str) -> str:
     """What makes two trainings the same run (not where or how fast they run)."""
     train = asdict(params.train)
-    for volatile in ("compute", "progress", "variants"):
+    # `rows` is already applied (TrainParams.for_row) and `seeds` lists the other runs: the
+    # run is defined by its own effective settings and its `seed`
+    for volatile in ("compute", "progress", "variants", "rows", "seeds"):
         train.pop(volatile)
     blob = json.dumps(
         {"variant": variant, "train": train, "model": asdict(params.model), "data": dataset_hash},

@@ -1,0 +1,72 @@
+"""A stability check that could have caught issue 12, on the simulated mini dataset.
+
+What diverged: the default dataset's validation windows hold ~30 % more events than its
+training windows (up to 1.6x the busiest one); with event frames standardised by global
+statistics alone, the network inputs of those windows sat outside anything seen in training,
+the event encoder amplified them and the block's gate x features product squared that (eval
+predictions of hundreds of degrees). The check: with the repository's recipe (`params.yaml`),
+windows with 1.5-3x the training windows' mean number of events (the same pairs, counts scaled: a faster
+car or a brighter scene) give network inputs on the scale of the training pairs' inputs.
+
+It fails on the old recipe: set `train.normalisation.event_window: none` in params.yaml and
+run it (the busier windows' inputs then shift by ~1 training std per doubling of the rate).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from steerfuse.config import load_params
+from steerfuse.data import open_dataset
+from steerfuse.preprocess.normalise import normalise_events
+from steerfuse.training.data import dataset_stats
+
+REPO_PARAMS = Path(__file__).resolve().parents[2] / "params.yaml"
+# windows made to hold this many times the training windows' mean number of events
+RATE_FACTORS = (1.5, 3.0)
+# the largest shift of the busier windows' mean input (count channels), in training stds
+MAX_SHIFT = 0.25
+
+
+def _busier(events: np.ndarray, factor: float) -> np.ndarray:
+    """The same window with `factor` times the events at every pixel (time surface kept)."""
+    out = events.astype(np.float32, copy=True)
+    out[:2] *= factor
+    return out
+
+
+@pytest.fixture(scope="module")
+def recipe_stats(mini):
+    """Normalisation of the mini training split, as `steerfuse train` estimates it."""
+    norm = load_params(REPO_PARAMS).train.normalisation
+    train = open_dataset(mini.dataset, "train")
+    stats = dataset_stats(train, 32, norm.event_log_channels, norm.event_window)
+    return stats, train
+
+
+def test_inputs_of_busier_windows_stay_on_the_training_inputs_scale(recipe_stats, mini) -> None:
+    stats, train = recipe_stats
+    counts = [i for i, name in enumerate(train.channels) if "count" in name]
+    calm = np.stack(
+        [normalise_events(train[i]["events"], stats)[counts] for i in range(len(train))]
+    )
+    mean_train = float(np.mean([train[i]["events"][counts].sum() for i in range(len(train))]))
+    scale = float(np.abs(calm).max())
+    for split in ("val", "test"):
+        pairs = open_dataset(mini.dataset, split)
+        mean_split = float(np.mean([pairs[i]["events"][counts].sum() for i in range(len(pairs))]))
+        for factor in RATE_FACTORS:
+            scale = factor * mean_train / mean_split
+            raw = [_busier(pairs[i]["events"], scale) for i in range(len(pairs))]
+            assert float(np.mean([r[counts].sum() for r in raw])) == pytest.approx(
+                factor * mean_train, rel=1e-3
+            )
+            busy = np.stack([normalise_events(r, stats)[counts] for r in raw])
+            assert np.isfinite(busy).all()
+            shift = abs(float(busy.mean()) - float(calm.mean()))
+            assert shift < MAX_SHIFT, f"{split} x{factor:g} events: inputs shift by {shift:.2f} std"
+            peak = float(np.abs(busy).max())
+            assert peak <= 1.5 * scale, f"{split} x{factor:g}: |input| {peak:.1f} vs {scale:.1f}"
