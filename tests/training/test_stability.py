@@ -9,7 +9,8 @@ windows with 1.5-3x the training windows' mean number of events (the same pairs,
 car or a brighter scene) give network inputs on the scale of the training pairs' inputs.
 
 It fails on the old recipe: set `train.normalisation.event_window: none` in params.yaml and
-run it (the busier windows' inputs then shift by ~1 training std per doubling of the rate).
+run it: measured on the mini dataset, the busier windows' mean input then shifts by 0.08-0.34
+training std (limit 0.05), with `nonzero` by 0.001-0.003.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ REPO_PARAMS = Path(__file__).resolve().parents[2] / "params.yaml"
 # windows made to hold this many times the training windows' mean number of events
 RATE_FACTORS = (1.5, 3.0)
 # the largest shift of the busier windows' mean input (count channels), in training stds
-MAX_SHIFT = 0.25
+MAX_SHIFT = 0.05
 
 
 def _busier(events: np.ndarray, factor: float) -> np.ndarray:
