@@ -14,6 +14,7 @@ from steerfuse.config.loader import from_mapping
 from steerfuse.config.model import ModelParams
 from steerfuse.config.node import NodeParams
 from steerfuse.config.overlay import read_params_mapping
+from steerfuse.config.report import ReportParams
 from steerfuse.config.robustness import RobustnessParams
 from steerfuse.config.runtime import ExportParams, QuantizationParams, RuntimeParams
 from steerfuse.config.sim import SimParams
@@ -51,6 +52,7 @@ class Params:
     node: NodeParams = field(default_factory=NodeParams)
     robustness: RobustnessParams = field(default_factory=RobustnessParams)
     study: StudyParams = field(default_factory=StudyParams)
+    report: ReportParams = field(default_factory=ReportParams)
 
 
 def load_params(
@@ -82,6 +84,7 @@ __all__ = [
     "Params",
     "Paths",
     "QuantizationParams",
+    "ReportParams",
     "RobustnessParams",
     "RuntimeParams",
     "Sequence",
