@@ -38,6 +38,10 @@ COMMANDS: dict[str, tuple[str, str] | dict[str, tuple[str, str]]] = {
         "run",
         "replay a bag through an exported model: predictions beside the recorded steering",
     ),
+    "movie": (
+        "movie",
+        "a video of a bag through exported models: sensors, steering, error, latency",
+    ),
     "bench": {
         "simulate": (
             "bench_simulate",

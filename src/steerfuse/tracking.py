@@ -29,6 +29,15 @@ _SQLITE = "sqlite:///"
 # MLflow's own tag names, so that its UI shows them in their usual places
 _TAG_COMMIT = "mlflow.source.git.commit"
 _TAG_RUN_NAME = "mlflow.runName"
+_TAG_SOURCE_NAME = "mlflow.source.name"
+_TAG_SOURCE_TYPE = "mlflow.source.type"
+_TAG_REPO_URL = "mlflow.source.git.repoURL"
+# MLflow 3's UI opens an experiment of this kind on its runs table (not the GenAI pages);
+# the key and value are those its UI writes when a user picks "Machine learning"
+EXPERIMENT_KIND_TAG = "mlflow.experimentKind"
+EXPERIMENT_KIND = "custom_model_development"
+DATASET_CONTEXT_TAG = "mlflow.data.context"
+DIGEST_CHARS = 16  # of the sha256 (MLflow stores at most 36 characters; its own use 8)
 
 
 def tracking_uri(cfg: TrackingParams, root: str | Path = ".") -> str:
@@ -61,6 +70,31 @@ def git_state(root: str | Path = ".") -> tuple[str, bool]:
     except (OSError, subprocess.SubprocessError):
         return "unknown", False
     return commit or "unknown", bool(status.strip())
+
+
+def git_remote(root: str | Path = ".") -> str | None:
+    """The `origin` remote's URL of the checkout holding `root`, or None."""
+    try:
+        url = subprocess.run(
+            ["git", "-C", str(root), "remote", "get-url", "origin"],
+            capture_output=True,
+            text=True,
+            check=True,
+            timeout=30,
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return url or None
+
+
+def source_tags(root: str | Path, stage: str) -> dict[str, str]:
+    """MLflow's standard source tags: the command that ran, and the commit it ran from."""
+    commit, _ = git_state(root)
+    tags = {_TAG_SOURCE_NAME: f"steerfuse {stage}", _TAG_SOURCE_TYPE: "LOCAL", _TAG_COMMIT: commit}
+    url = git_remote(root)
+    if url:
+        tags[_TAG_REPO_URL] = url
+    return tags
 
 
 def package_versions() -> dict[str, str]:
@@ -142,6 +176,65 @@ class TrackedRun:
     def log_artifact(self, path: str | Path, artifact_path: str | None = None) -> None:
         self.client.log_artifact(self.run_id, str(path), artifact_path)
 
+    def log_dataset(self, dataset: str | Path, manifest_sha256: str, context: str) -> None:
+        """The extracted dataset as the run's MLflow dataset input (the UI's Dataset column).
+
+        Digest: the manifest's sha256 (its first 16 hex digits, as MLflow keeps digests short; the whole hash is the
+        `dataset.manifest_sha256` parameter); source: the bags it was extracted from.
+        """
+        from mlflow.entities import DatasetInput, InputTag
+
+        entity = dataset_entity(dataset, manifest_sha256)
+        tags = [InputTag(DATASET_CONTEXT_TAG, context)]
+        self.client.log_inputs(self.run_id, datasets=[DatasetInput(entity, tags)])
+
+
+def dataset_entity(dataset: str | Path, manifest_sha256: str):
+    """An MLflow dataset entity for an extracted dataset folder (see `TrackedRun.log_dataset`).
+
+    Source: the folder holding the bags (their common folder when there are several), its
+    profile the bags and the pairs of each split, read from the dataset's manifest.
+    """
+    import json
+
+    from mlflow.entities import Dataset
+
+    folder = Path(dataset).resolve()
+    manifest = json.loads((folder / "manifest.json").read_text())
+    bags = [str(Path(s["bag"]).resolve()) for s in manifest.get("sequences", [])]
+    where = os.path.commonpath(bags) if bags else str(folder)
+    if len(bags) == 1:
+        where = str(Path(where).parent)
+    profile = {
+        "bags": bags,
+        "pairs": {k: v.get("pairs") for k, v in manifest.get("splits", {}).items()},
+        "dataset": str(folder),
+    }
+    return Dataset(
+        name=folder.name,
+        digest=manifest_sha256[:DIGEST_CHARS],
+        source_type="local",  # MLflow's LocalArtifactDatasetSource: a file:// URI
+        source=json.dumps({"uri": Path(where).as_uri()}),
+        profile=json.dumps(profile),
+    )
+
+
+def mark_experiment_kind(client: Any, experiment_id: str) -> None:
+    """Tag the experiment as classic model development unless a user chose another kind."""
+    experiment = client.get_experiment(experiment_id)
+    if EXPERIMENT_KIND_TAG not in experiment.tags:
+        client.set_experiment_tag(experiment_id, EXPERIMENT_KIND_TAG, EXPERIMENT_KIND)
+
+
+def comparison_url(server: str, experiment_id: str, *, charts: bool = False) -> str:
+    """The UI link that opens an experiment on its runs table (or, `charts`, its chart view).
+
+    MLflow 3.18's UI picks its pages from a `workflowType` (URL, else the browser's last
+    choice, else GenAI) rather than from the experiment's kind tag, so the link names it.
+    """
+    query = "workflowType=machine_learning" + ("&compareRunsMode=CHART" if charts else "")
+    return f"{server.rstrip('/')}/#/experiments/{experiment_id}/runs?{query}"
+
 
 def artifact_location(uri: str) -> str | None:
     """Artifacts of a local sqlite store go to `mlruns/` beside the database file (MLflow's
@@ -199,19 +292,21 @@ def open_run(
                 run = None
         except MlflowException:
             run = None
-    commit, _ = git_state(root)
     if run is None:
+        experiment_id = _experiment_id(client, cfg.experiment, artifact_location(uri))
+        mark_experiment_kind(client, experiment_id)
         run = client.create_run(
-            _experiment_id(client, cfg.experiment, artifact_location(uri)),
+            experiment_id,
             run_name=name or variant,
             tags={
                 "steerfuse.variant": variant,
                 "steerfuse.run": name or variant,
                 "steerfuse.pipeline": cfg.experiment,
-                _TAG_COMMIT: commit,
+                **source_tags(root, stage),
             },
         )
     else:
+        mark_experiment_kind(client, run.info.experiment_id)
         client.update_run(run.info.run_id, status="RUNNING")
     tracked = TrackedRun(client, run.info.run_id, cfg.experiment, uri)
     tracked.set_tags({f"steerfuse.stage.{stage}": time.strftime("%Y-%m-%dT%H:%M:%S")})

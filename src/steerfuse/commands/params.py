@@ -16,6 +16,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="write there (e.g. params.yaml, to run a profile through `dvc repro`) "
         "instead of printing",
     )
+    parser.add_argument(
+        "--dvc-set",
+        action="store_true",
+        help="print the profile's changes to params.yaml as `dvc exp run` arguments: "
+        "dvc exp run --temp -n NAME $(steerfuse params --params PROFILE --dvc-set)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -28,6 +34,12 @@ def run(args: argparse.Namespace) -> int:
     from steerfuse.errors import SteerfuseError
 
     params = load_params(args.params)
+    if args.dvc_set:
+        from steerfuse.config import DEFAULT_PARAMS
+        from steerfuse.config.dvc_set import set_params
+
+        print(" ".join(set_params(args.params, DEFAULT_PARAMS)))
+        return 0
 
     def plain(value):
         if isinstance(value, dict):

@@ -12,6 +12,7 @@ from steerfuse.config.common import Calibration, Camera, Extrinsics, Sequence, T
 from steerfuse.config.extract import ExtractParams
 from steerfuse.config.loader import from_mapping
 from steerfuse.config.model import ModelParams
+from steerfuse.config.movie import MovieParams
 from steerfuse.config.overlay import read_params_mapping
 from steerfuse.config.robustness import RobustnessParams
 from steerfuse.config.runtime import ExportParams, QuantizationParams, RuntimeParams
@@ -47,6 +48,7 @@ class Params:
     tracking: TrackingParams = field(default_factory=TrackingParams)
     export: ExportParams = field(default_factory=ExportParams)
     runtime: RuntimeParams = field(default_factory=RuntimeParams)
+    movie: MovieParams = field(default_factory=MovieParams)
     robustness: RobustnessParams = field(default_factory=RobustnessParams)
     study: StudyParams = field(default_factory=StudyParams)
 
@@ -76,6 +78,7 @@ __all__ = [
     "ExtractParams",
     "Extrinsics",
     "ModelParams",
+    "MovieParams",
     "Params",
     "Paths",
     "QuantizationParams",

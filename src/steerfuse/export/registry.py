@@ -7,11 +7,13 @@ needs MLflow's fluent API, so the tracked run is made the active one for that ca
 from __future__ import annotations
 
 import contextlib
+import os
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
 from steerfuse.errors import SteerfuseError
+from steerfuse.tracking import URI_ENV
 
 # what the logged model needs to be served (skips MLflow's slow requirement inference)
 PIP_REQUIREMENTS = ["onnx", "onnxruntime", "numpy"]
@@ -23,16 +25,26 @@ def registered_name(experiment: str, variant: str) -> str:
 
 @contextlib.contextmanager
 def active_run(uri: str, run_id: str) -> Iterator[None]:
-    """Make `run_id` MLflow's active run at `uri` for the duration; restores the URI after."""
+    """Make `run_id` MLflow's active run at `uri` for the duration; restores the URI after.
+
+    `mlflow.set_tracking_uri` also sets `MLFLOW_TRACKING_URI` in the environment, which
+    `steerfuse.tracking` reads first: it is put back as it was, or later runs in this
+    process would go to MLflow's default store in the current folder.
+    """
     import mlflow
 
     previous = mlflow.get_tracking_uri()
+    previous_env = os.environ.get(URI_ENV)
     mlflow.set_tracking_uri(uri)
     try:
         with mlflow.start_run(run_id=run_id):
             yield
     finally:
         mlflow.set_tracking_uri(previous)
+        if previous_env is None:
+            os.environ.pop(URI_ENV, None)
+        else:
+            os.environ[URI_ENV] = previous_env
 
 
 def log_export(

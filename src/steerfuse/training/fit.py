@@ -261,6 +261,7 @@ def train_variant(
                 )
             )
             run.log_params({"input.depth": depth_shape, "input.events": event_shape})
+            run.log_dataset(data.path, data.manifest_sha256, "training")
             run.log_metrics({f"size.{k}": v for k, v in sizes.items()})
             everything.append(tracking.epoch_logger(run))
         if last_ckpt is not None and rank == 0:

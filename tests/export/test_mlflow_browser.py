@@ -1,0 +1,158 @@
+"""The MLflow UI in a real browser: the rows, their dataset, source and exported model.
+
+The store is the shared workspace's (a real `steerfuse train` + `steerfuse export` of `ours`)
+plus one more row trained here (`lidar`), copied so the workspace stays untouched. `mlflow
+server` serves its UI on a free loopback port; Debian's headless Chromium, driven by
+Playwright's Python package (no browser download), opens the comparison link the README
+gives and reads the runs table.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+import pytest
+import yaml
+from mlflow import MlflowClient
+
+from steerfuse import tracking
+from steerfuse.cli import main
+
+pytestmark = pytest.mark.slow
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+FLAGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+STARTUP_S = 180
+WAIT_MS = 90_000
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def store(workspace, tmp_path: Path) -> tuple[Path, str]:
+    """(sqlite file, experiment id): the workspace's store plus a `lidar` row."""
+    db = tmp_path / "mlflow.db"
+    shutil.copyfile(workspace.root / "mlflow.db", db)
+    params = yaml.safe_load(workspace.params_file.read_text())
+    params["paths"] = {"dataset": str(workspace.dataset), "models": str(tmp_path / "models")}
+    params["train"]["epochs"] = 1
+    params["tracking"]["uri"] = f"sqlite:///{db}"
+    pfile = tmp_path / "params.yaml"
+    pfile.write_text(yaml.safe_dump(params))
+    argv = ["train", "--variant", "lidar", "--params", str(pfile), "--root", str(tmp_path)]
+    assert main(argv) == 0
+    experiment = MlflowClient(f"sqlite:///{db}").get_experiment_by_name("exporttest")
+    return db, experiment.experiment_id
+
+
+@pytest.fixture
+def ui(store, tmp_path: Path):
+    db, experiment_id = store
+    port = _free_port()
+    log = (tmp_path / "server.log").open("w")
+    argv = ["server", "--host", "127.0.0.1", "--port", str(port), "--workers", "1"]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "mlflow", *argv, "--backend-store-uri", f"sqlite:///{db}"],
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+    )
+    uri = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.monotonic() + STARTUP_S
+        while True:
+            if proc.poll() is not None:
+                pytest.fail(f"mlflow server exited: {(tmp_path / 'server.log').read_text()}")
+            try:
+                with urllib.request.urlopen(f"{uri}/health", timeout=2) as r:
+                    if r.status == 200:
+                        break
+            except OSError:
+                pass
+            if time.monotonic() > deadline:
+                pytest.fail(f"mlflow server not up in {STARTUP_S} s")
+            time.sleep(0.5)
+        yield uri, experiment_id, db
+    finally:
+        os.killpg(proc.pid, signal.SIGTERM)
+        try:
+            proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=15)
+        log.close()
+
+
+def test_the_store_records_kind_dataset_source_and_model(store, workspace) -> None:
+    db, experiment_id = store
+    client = MlflowClient(f"sqlite:///{db}")
+    experiment = client.get_experiment(experiment_id)
+    assert experiment.tags[tracking.EXPERIMENT_KIND_TAG] == "custom_model_development"
+    runs = {r.info.run_name: r for r in client.search_runs([experiment_id])}
+    assert set(runs) == {"ours", "lidar"}
+    digest = hashlib.sha256((workspace.dataset / "manifest.json").read_bytes()).hexdigest()
+    for run in runs.values():
+        (inp,) = run.inputs.dataset_inputs
+        assert inp.dataset.digest == digest[: tracking.DIGEST_CHARS]
+        assert str(workspace.train_bag.parent.resolve()) in inp.dataset.source
+        assert run.data.tags["mlflow.source.name"] == "steerfuse train"
+        assert run.data.tags["mlflow.source.type"] == "LOCAL"
+        assert len(run.data.tags["mlflow.source.git.commit"]) >= 7
+    # the exported ONNX model is a logged model of the run that trained it
+    models = client.search_logged_models(experiment_ids=[experiment_id])
+    assert [m.source_run_id for m in models] == [runs["ours"].info.run_id]
+    assert [o.model_id for o in runs["ours"].outputs.model_outputs] == [models[0].model_id]
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="no chromium installed (.ci/install-browser.sh)")
+def test_runs_table_shows_the_rows_with_dataset_source_and_model(ui, workspace, tmp_path) -> None:
+    playwright = pytest.importorskip("playwright.sync_api", reason="playwright not installed")
+    uri, experiment_id, _ = ui
+    link = tracking.comparison_url(uri, experiment_id)
+    with playwright.sync_playwright() as p:
+        browser = p.chromium.launch_persistent_context(
+            str(tmp_path / "chromium"),
+            executable_path=CHROMIUM,
+            headless=True,
+            args=FLAGS,
+            viewport={"width": 2400, "height": 1200},
+        )
+        try:
+            page = browser.new_page()
+            page.goto(link)
+            table = page.get_by_role("grid").first
+            for name in ("ours", "lidar", "steerfuse train"):
+                table.get_by_text(name, exact=True).first.wait_for(timeout=WAIT_MS)
+            page.get_by_text("2 matching runs").wait_for(timeout=WAIT_MS)
+            text = table.inner_text()
+            page.screenshot(path=str(tmp_path / "runs.png"))
+        finally:
+            browser.close()
+    assert "/runs" in page.url  # the runs table, not the GenAI overview
+    assert "Run Name" in text and "Dataset" in text and "Models" in text
+    digest = hashlib.sha256((workspace.dataset / "manifest.json").read_bytes()).hexdigest()
+    shown = f"dataset ({digest[: tracking.DIGEST_CHARS]})"
+    assert text.count(shown) == 2  # both rows: the name (digest) of their dataset
+    assert text.count("Training") >= 2  # ... with its context
+    assert "onnx" in text  # ours' exported model in the Models column

@@ -1,0 +1,146 @@
+"""`steerfuse movie`: frame count and size, the strip chart against `steerfuse run`, errors."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from steerfuse.cli import main
+from steerfuse.config import load_params
+from steerfuse.runtime.movie import (
+    MODEL_BGR,
+    RECORDED_BGR,
+    Renderer,
+    Track,
+    layout_for,
+    strip_x,
+    strip_y,
+)
+from steerfuse.runtime.runner import SteeringRunner
+
+# builds on the shared trained-and-exported workspace (about a minute, once per session)
+pytestmark = pytest.mark.slow
+
+
+def _rows(path: Path) -> list[dict[str, str]]:
+    with path.open() as fh:
+        return list(csv.DictReader(fh))
+
+
+@pytest.fixture(scope="module")
+def run_rows(workspace, tmp_path_factory) -> list[dict[str, str]]:
+    """What `steerfuse run` predicts on the test bag."""
+    out = tmp_path_factory.mktemp("run") / "run.csv"
+    argv = ["run", "--model", str(workspace.onnx), "--bag", str(workspace.test_bag)]
+    assert main([*argv, "--params", str(workspace.params_file), "--csv", str(out)]) == 0
+    rows = _rows(out)
+    assert len(rows) > 10
+    return rows
+
+
+def _frames(video: Path) -> tuple[int, tuple[int, int]]:
+    cap = cv2.VideoCapture(str(video))
+    n = 0
+    size = None
+    while True:
+        ok, frame = cap.read()
+        if not ok:
+            break
+        n += 1
+        size = (frame.shape[1], frame.shape[0])
+    cap.release()
+    return n, size
+
+
+def _movie(workspace, out: Path, *extra: str) -> int:
+    argv = ["movie", "--model", str(workspace.onnx), "--bag", str(workspace.test_bag)]
+    argv += ["--out", str(out), "--params", str(workspace.params_file), "--progress", "lines"]
+    return main([*argv, *extra])
+
+
+def test_one_frame_per_pair_and_the_strip_holds_runs_predictions(
+    workspace, run_rows, tmp_path, capsys
+) -> None:
+    out, table = tmp_path / "m.mp4", tmp_path / "m.csv"
+    assert _movie(workspace, out, "--csv", str(table)) == 0
+    params = load_params(workspace.params_file)
+    pre = SteeringRunner(workspace.onnx).preprocessing
+    layout = layout_for((pre.camera["width"], pre.camera["height"]), 1, params.movie)
+    assert _frames(out) == (len(run_rows), (layout.width, layout.height))
+    shown = _rows(table)
+    assert [r["pair"] for r in shown] == [r["pair"] for r in run_rows]
+    assert [r["recorded_deg"] for r in shown] == [r["recorded_deg"] for r in run_rows]
+    assert [r["ours_predicted_deg"] for r in shown] == [r["predicted_deg"] for r in run_rows]
+    printed = capsys.readouterr()
+    assert f"[movie] {len(run_rows)}/{len(run_rows)} frames (100%)" in printed.err
+    assert printed.out.strip().splitlines()[-1].startswith(f"[movie] done: {out} (+ {table})")
+
+
+def test_a_window_and_two_models_side_by_side(workspace, run_rows, tmp_path) -> None:
+    out = tmp_path / "two.mp4"
+    code = _movie(workspace, out, "--model", str(workspace.int8), "--start", "0.3")
+    assert main is not None and code == 0
+    inside = [r for r in run_rows if float(r["t_s"]) >= 0.3]
+    assert 0 < len(inside) < len(run_rows)
+    n, (w, h) = _frames(out)
+    params = load_params(workspace.params_file)
+    pre = SteeringRunner(workspace.onnx).preprocessing
+    layout = layout_for((pre.camera["width"], pre.camera["height"]), 2, params.movie)
+    assert (n, w, h) == (len(inside), layout.width, layout.height)
+    short = tmp_path / "short.mp4"
+    assert _movie(workspace, short, "--start", "0.3", "--duration", "0.25") == 0
+    expected = [r for r in inside if float(r["t_s"]) < 0.55]
+    assert _frames(short)[0] == len(expected)
+
+
+def _row_of(column: np.ndarray, colour: tuple[int, int, int]) -> int:
+    distance = np.abs(column.astype(int) - np.asarray(colour)).sum(axis=1)
+    return int(np.argmin(distance))
+
+
+def test_strip_rows_are_the_predicted_and_recorded_angles(workspace, run_rows) -> None:
+    params = load_params(workspace.params_file)
+    runner = SteeringRunner(workspace.onnx)
+    rows = [
+        {k: float(r[k]) for k in ("pair", "t_s", "recorded_deg", "predicted_deg", "latency_ms")}
+        for r in run_rows
+    ]
+    renderer = Renderer([Track("ours", runner, rows, {})], params.movie, "test")
+    frame = np.zeros(runner.preprocessing.events_shape, np.uint8)
+    ranges = np.full(runner.preprocessing.beams, np.nan, np.float32)
+    L, cfg = renderer.layout, params.movie
+    for row in rows:
+        img = renderer.frame(frame, ranges, [row])
+        # a column just left of "now", clear of the label, where both lines pass
+        x = strip_x(row["t_s"], row["t_s"], 0, L.width, cfg.strip_s)
+        column = img[L.panel_h : L.panel_h + L.strip_h, x]
+        for value, colour in (
+            (row["predicted_deg"], MODEL_BGR[0]),
+            (row["recorded_deg"], RECORDED_BGR),
+        ):
+            want = strip_y(value, 0, L.strip_h, cfg.strip_range_deg)
+            if (
+                abs(row["predicted_deg"] - row["recorded_deg"])
+                > 2 * cfg.strip_range_deg / L.strip_h
+            ):
+                assert abs(_row_of(column, colour) - want) <= 1, (row, value)
+
+
+def test_refusals_leave_no_file(workspace, tmp_path, capsys) -> None:
+    late = tmp_path / "late.mp4"
+    assert _movie(workspace, late, "--start", "999") != 0
+    assert "no scan pair from 999 s on" in capsys.readouterr().err
+    assert not late.exists()
+    avi = tmp_path / "m.avi"
+    assert _movie(workspace, avi) != 0
+    assert ".mp4" in capsys.readouterr().err and not avi.exists()
+    bad = tmp_path / "model.onnx"
+    bad.write_bytes(b"not a model")
+    argv = ["movie", "--model", str(bad), "--bag", str(workspace.test_bag)]
+    assert main([*argv, "--out", str(tmp_path / "x.mp4")]) != 0
+    assert "not a loadable ONNX model" in capsys.readouterr().err
+    assert list(tmp_path.glob("*.mp4")) == []
