@@ -80,8 +80,13 @@ stages:
         - src/steerfuse/training/evaluate.py
         - src/steerfuse/training/metrics.py
         - src/steerfuse/training/plots.py
+        - src/steerfuse/training/clip.py
+        - src/steerfuse/runtime/movie.py
+        # the clip plots/NAME/test_clip.mp4 shows the exported model on the first test bag
+        - ${export.out_dir}/${item}.onnx
       params:
         - train.eval_batch_size
+        - movie
       metrics:
         - ${paths.metrics}/${item}.json:
             cache: false
@@ -95,6 +100,9 @@ stages:
             y_label: prediction [deg]
             title: ${item} - predicted against true steering, test bags
         - ${paths.plots}/${item}/test_predictions.png:
+            cache: false
+      outs:
+        - ${paths.plots}/${item}/test_clip.mp4:
             cache: false
 
   export:

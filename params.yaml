@@ -5,7 +5,7 @@ paths:
   dataset: data/dataset
   models: models      # models/NAME/{model.ckpt,normalisation.json,train.json}
   metrics: metrics    # metrics/NAME.json (val/test RMSE, MAE, EVA, size)
-  plots: plots        # plots/NAME/test_predictions.{csv,png}
+  plots: plots        # plots/NAME/test_predictions.{csv,png}, test_clip.mp4
   reports: reports    # reports/table1.{md,csv,png}
 
 topics:
@@ -240,6 +240,16 @@ runtime:
   repetitions: 50
   bench_events_per_window: 50000  # synthetic events in one 25 ms window (DAVIS346 ~2 M ev/s)
   torch_eager: true           # PyTorch eager beside onnxruntime when torch is installed
+
+# --- movie: `steerfuse movie` and the evaluate stage's clip per row (steerfuse/config/movie.py)
+movie:
+  fps: 40.0                   # video frames per second: 40 = real time (one frame per scan pair)
+  height_px: 240              # sensor panels' height; the frame is about 3x as wide (1 model)
+  strip_s: 4.0                # seconds of steering history in the strip chart
+  strip_range_deg: 25.0       # full scale (+-) of the strip chart and the wheel
+  top_view_m: 10.0            # LiDAR from above: metres ahead over the panel's height
+  clip_start_s: 1.0           # evaluate: plots/NAME/test_clip.mp4 from this second of the
+  clip_duration_s: 3.0        # first test bag, this long (bounds its size)
 
 # --- train / tracking: training, evaluation and MLflow (steerfuse/config/train.py)
 # Default = a CPU smoke profile: the whole `dvc repro` in minutes on 2 cores. Meaningful

@@ -68,7 +68,7 @@ def test_dvc_exp_run_of_a_profile_leaves_params_yaml_unchanged(tmp_path) -> None
     assert "sequences=[{name:seq01_oval,split:train,seed:101,duration_s:0.5,track:oval}]" in args
     dvc = [sys.executable, "-m", "dvc"]
     run = subprocess.run(
-        [*dvc, "exp", "run", "--temp", "-n", "tiny", *args, "simulate@seq01_oval"],
+        [*dvc, "exp", "run", "--temp", "-n", "tiny", *args, "simulate@0"],
         cwd=clone,
         capture_output=True,
         text=True,

@@ -53,6 +53,7 @@ class Progress:
         self.unit = unit
         self.stream = stream or sys.stderr
         self.count = 0
+        self._lines = lines
         self.started = time.perf_counter()
         if every is None:
             every = max(1, -(-total // lines)) if total else 100
@@ -62,6 +63,16 @@ class Progress:
             from tqdm import tqdm
 
             self._bar = tqdm(total=total, desc=f"[{label}]", unit=f" {unit}", file=self.stream)
+
+    def set_total(self, total: int) -> None:
+        """The loop's length, once known (e.g. after planning)."""
+        if total == self.total:
+            return
+        self.total = total
+        self.every = max(1, -(-total // self._lines)) if total else self.every
+        if self._bar is not None:
+            self._bar.total = total
+            self._bar.refresh()
 
     @property
     def seconds(self) -> float:

@@ -155,4 +155,5 @@ def test_runs_table_shows_the_rows_with_dataset_source_and_model(ui, workspace, 
     shown = f"dataset ({digest[: tracking.DIGEST_CHARS]})"
     assert text.count(shown) == 2  # both rows: the name (digest) of their dataset
     assert text.count("Training") >= 2  # ... with its context
-    assert "onnx" in text  # ours' exported model in the Models column
+    # ours' exported ONNX model in the Models column: its registered name and version
+    assert "steerfuse-exporttest-ours" in text and "v1" in text

@@ -144,3 +144,25 @@ def test_refusals_leave_no_file(workspace, tmp_path, capsys) -> None:
     assert main([*argv, "--out", str(tmp_path / "x.mp4")]) != 0
     assert "not a loadable ONNX model" in capsys.readouterr().err
     assert list(tmp_path.glob("*.mp4")) == []
+
+
+def test_evaluate_writes_a_short_clip_of_the_exported_row(workspace, run_rows, tmp_path) -> None:
+    import yaml
+
+    root = tmp_path / "root"
+    root.mkdir()
+    for folder in ("models", "exports"):
+        (root / folder).symlink_to(workspace.root / folder)
+    params = yaml.safe_load(workspace.params_file.read_text())
+    params["paths"] = {"dataset": str(workspace.dataset)}
+    params["tracking"]["enabled"] = False
+    params["movie"] = {"clip_start_s": 0.2, "clip_duration_s": 0.5, "height_px": 96}
+    pfile = root / "params.yaml"
+    pfile.write_text(yaml.safe_dump(params))
+    argv = ["evaluate", "--variant", "ours", "--params", str(pfile), "--root", str(root)]
+    assert main(argv) == 0
+    inside = [r for r in run_rows if 0.2 <= float(r["t_s"]) < 0.7]
+    n, (w, h) = _frames(root / "plots" / "ours" / "test_clip.mp4")
+    pre = SteeringRunner(workspace.onnx).preprocessing
+    layout = layout_for((pre.camera["width"], pre.camera["height"]), 1, load_params(pfile).movie)
+    assert (n, w, h) == (len(inside), layout.width, layout.height) and n > 0

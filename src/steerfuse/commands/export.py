@@ -23,8 +23,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from steerfuse.config import load_params
     from steerfuse.export.variant import export_variant
+    from steerfuse.progress import Progress
 
     params = load_params(args.params)
+    clock = Progress("export", 0, mode="lines")
     report = export_variant(
         params, args.variant, root=args.root, force=args.force, quantize=args.int8
     )
@@ -60,4 +62,6 @@ def run(args: argparse.Namespace) -> int:
             f"@{ml['alias']} (run {ml['run_id']})",
             flush=True,
         )
+    written = [str(report["onnx"]), *([str(q["onnx"])] if q else [])]
+    clock.done(f"{args.variant} -> {', '.join(written)} (+ its .json report)")
     return 0

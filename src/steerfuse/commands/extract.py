@@ -35,6 +35,7 @@ def run(args: argparse.Namespace) -> int:
     from steerfuse.data.alloc import keep_freed_blocks
     from steerfuse.data.extract import cli_inputs, default_inputs, extract_dataset
     from steerfuse.data.splits import SPLITS
+    from steerfuse.progress import Progress
 
     logging.basicConfig(
         level=logging.INFO, format="steerfuse extract: %(message)s", stream=sys.stderr
@@ -46,7 +47,13 @@ def run(args: argparse.Namespace) -> int:
     )
     out = args.out or params.paths.dataset
     t0 = time.perf_counter()
-    manifest = extract_dataset(inputs, out, params, force=args.force)
+    with Progress("extract", None, unit="bag shares streamed") as bar:
+
+        def on_share(done: int, total: int) -> None:
+            bar.set_total(total)
+            bar.update()
+
+        manifest = extract_dataset(inputs, out, params, force=args.force, on_share=on_share)
     counts = ", ".join(f"{s} {manifest['splits'][s]['pairs']}" for s in SPLITS)
     res = manifest["resolution"]
     print(

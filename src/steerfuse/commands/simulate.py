@@ -42,6 +42,7 @@ def run(args: argparse.Namespace) -> int:
 
     from steerfuse.config import DEFAULT_PARAMS, load_params
     from steerfuse.errors import SteerfuseError
+    from steerfuse.progress import Progress
     from steerfuse.sim.track import track_names
 
     params = load_params(args.params, missing_ok=args.params == str(DEFAULT_PARAMS))
@@ -85,7 +86,10 @@ def run(args: argparse.Namespace) -> int:
     # a terminated run unwinds like an interrupted one, so the partial output is removed
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     try:
-        with staged_bag(out, flavour) as tmp:
+        with (
+            staged_bag(out, flavour) as tmp,
+            Progress(f"simulate {out.name}", math.ceil(duration), unit="sim-s") as bar,
+        ):
             stats = record(
                 params,
                 tmp,
@@ -94,6 +98,7 @@ def run(args: argparse.Namespace) -> int:
                 track=track,
                 flavour=flavour,
                 storage=storage,
+                on_second=bar.update,
             )
     except OSError as exc:
         raise SteerfuseError(f"cannot write ({exc.strerror or exc})", file=str(out)) from None

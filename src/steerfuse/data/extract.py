@@ -20,6 +20,7 @@ import json
 import logging
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -377,16 +378,30 @@ def _share_task(args: tuple) -> dict[str, Any]:
     return _stream_share(*args)
 
 
-def _run_shares(tasks: list[tuple], workers: int) -> list[dict[str, Any]]:
+def _run_shares(
+    tasks: list[tuple], workers: int, on_share: Callable[[int, int], None] | None = None
+) -> list[dict[str, Any]]:
+    """Stream every share; `on_share(done, total)` after each (progress)."""
+    done: list[dict[str, Any]] = []
+
+    def step(report: dict[str, Any]) -> None:
+        done.append(report)
+        if on_share is not None:
+            on_share(len(done), len(tasks))
+
     if workers <= 1 or len(tasks) <= 1:
-        return [_stream_share(*t) for t in tasks]
+        for t in tasks:
+            step(_stream_share(*t))
+        return done
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
     # spawn: a fresh interpreter, no forked copy of the parent's memory or open files
     ctx = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=ctx) as pool:
-        return list(pool.map(_share_task, tasks))
+        for report in pool.map(_share_task, tasks):
+            step(report)
+    return done
 
 
 def _merge_reports(plan: BagPlan, n_pairs: int, reports: list[dict], params: Params) -> dict:
@@ -423,9 +438,16 @@ def _merge_reports(plan: BagPlan, n_pairs: int, reports: list[dict], params: Par
 
 
 def extract_dataset(
-    inputs: list[BagInput], out: str | Path, params: Params, *, force: bool = False
+    inputs: list[BagInput],
+    out: str | Path,
+    params: Params,
+    *,
+    force: bool = False,
+    on_share: Callable[[int, int], None] | None = None,
 ) -> dict[str, Any]:
-    """Write the dataset of `inputs` to the folder `out`; returns its manifest."""
+    """Write the dataset of `inputs` to the folder `out`; returns its manifest.
+
+    `on_share(done, total)` is called as each share of the bags is streamed (progress)."""
     out = Path(out)
     if out.exists() and not force:
         raise SteerfuseError("output exists (use --force to replace it)", file=str(out))
@@ -478,7 +500,7 @@ def extract_dataset(
                 sh for b, plan in enumerate(plans) for sh in _shares(plan, b, dests[b], workers)
             ]
             reports = _run_shares(
-                [(plans[sh.bag], sh, tmp, spec, dspec, params) for sh in shares], workers
+                [(plans[sh.bag], sh, tmp, spec, dspec, params) for sh in shares], workers, on_share
             )
             written: dict[str, list[np.ndarray]] = {s: [] for s in SPLITS}
             for b, plan in enumerate(plans):

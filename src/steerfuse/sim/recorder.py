@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import heapq
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -76,14 +77,16 @@ def record(
     track: str = "random",
     flavour: str | None = None,
     storage: str | None = None,
+    on_second: Callable[[], None] | None = None,
 ) -> RecordStats:
-    """Simulate `duration_s` seconds and write them to `out` (which must not exist)."""
+    """Simulate `duration_s` seconds and write them to `out` (which must not exist);
+    `on_second` is called after each simulated second (progress)."""
     wall0 = time.perf_counter()
     flavour = flavour or params.sim.output.format
     storage = storage or params.sim.output.storage
     stats = RecordStats(duration_s=duration_s)
     with Simulator(params, seed, track) as sim:
-        _record(params, sim, out, duration_s, flavour, storage, stats)
+        _record(params, sim, out, duration_s, flavour, storage, stats, on_second)
     stats.wall_s = time.perf_counter() - wall0
     return stats
 
@@ -96,6 +99,7 @@ def _record(
     flavour: str,
     storage: str,
     stats: RecordStats,
+    on_second: Callable[[], None] | None = None,
 ) -> None:
     sim_p, topics = params.sim, params.topics
     pubs, timing = sim_p.publishers, sim_p.timing
@@ -134,6 +138,7 @@ def _record(
         ctl = sim_p.controller
         odom = np.array([obs.x, obs.y, obs.yaw])
         dt = sim.dt
+        per_second = max(1, round(1.0 / dt))
         k = 0
         while round(k * dt * NS) < end_ns:
             t = k * dt
@@ -208,5 +213,7 @@ def _record(
                 queue.push(start_ns + round(m.publish_s * NS) + lat_ns, topics.events, data)
 
             k += 1
+            if on_second is not None and k % per_second == 0:
+                on_second()
             queue.flush(start_ns + obs.time_ns - round(REORDER_HORIZON_S * NS))
         queue.flush(start_ns + end_ns)  # what arrives later is after `rosbag record` stopped

@@ -16,6 +16,7 @@ from steerfuse.atomic import atomic_path
 from steerfuse.config import Params
 from steerfuse.errors import SteerfuseError
 from steerfuse.training.checkpoint import load_trained
+from steerfuse.training.clip import CLIP_MP4, write_test_clip
 from steerfuse.training.data import PairsDataModule
 from steerfuse.training.fit import apply_compute, check_variant, dataset_info
 from steerfuse.training.metrics import METRIC_NAMES, steering_metrics
@@ -151,6 +152,8 @@ def evaluate_variant(
             writer.writeheader()
             writer.writerows(rows)
         plot_predictions(rows, tmp / PREDICTIONS_PNG, title=f"{name}: test split")
+        clip_note = write_test_clip(params, name, data.path, root, tmp / CLIP_MP4)
+    print(f"[{name}] {clip_note}", flush=True)
     with atomic_path(metrics_file) as tmp:
         tmp.write_text(json.dumps(results, indent=2) + "\n")
 
@@ -170,4 +173,6 @@ def evaluate_variant(
             run.log_artifact(metrics_file)
             run.log_artifact(plots_dir / PREDICTIONS_CSV, "plots")
             run.log_artifact(plots_dir / PREDICTIONS_PNG, "plots")
+            if (plots_dir / CLIP_MP4).is_file():
+                run.log_artifact(plots_dir / CLIP_MP4, "plots")
     return results

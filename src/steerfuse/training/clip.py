@@ -1,0 +1,48 @@
+"""The evaluate stage's short movie of a row on the first test bag (`plots/NAME/test_clip.mp4`).
+
+Made from the row's exported ONNX model by `steerfuse.runtime.movie` (what the car would
+run), over `movie.clip_start_s` + `movie.clip_duration_s` of the bag, so its size is bounded.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from steerfuse.config import Params
+
+CLIP_MP4 = "test_clip.mp4"
+
+
+def first_test_bag(dataset: Path, root: Path) -> Path | None:
+    """The first bag of the dataset's test split, as the manifest records it."""
+    manifest = json.loads((dataset / "manifest.json").read_text())
+    for seq in manifest.get("sequences", []):
+        if seq.get("pairs", {}).get("test"):
+            bag = Path(seq["bag"])
+            return bag if bag.is_absolute() else root / bag
+    return None
+
+
+def write_test_clip(params: Params, name: str, dataset: Path, root: Path, out: Path) -> str:
+    """Write the clip to `out` if the row is exported; returns a line saying what happened."""
+    from steerfuse.runtime.movie import make_movie
+
+    model = root / params.export.out_dir / f"{name}.onnx"
+    if not model.is_file():
+        return f"no clip: {model} is not exported yet (`steerfuse export --variant {name}`)"
+    bag = first_test_bag(dataset, root)
+    if bag is None or not bag.exists():
+        return f"no clip: the test bag {bag} is not here"
+    cfg = params.movie
+    result = make_movie(
+        [model],
+        bag,
+        out,
+        params,
+        start_s=cfg.clip_start_s,
+        duration_s=cfg.clip_duration_s,
+        threads=params.runtime.threads,
+        progress="lines",
+    )
+    return f"clip {result.frames} frames of {bag.name} ({result.bytes / 1e6:.2f} MB)"
