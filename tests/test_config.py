@@ -65,3 +65,17 @@ def test_bad_file_errors_name_the_file(tmp_path: Path) -> None:
     unknown.write_text("nonsense: 1\n")
     with pytest.raises(SteerfuseError, match=r"unknown\.yaml: nonsense: unknown setting"):
         load_params(unknown)
+
+
+@pytest.mark.parametrize(
+    ("movie", "fragment"),
+    [
+        ({"fps": 0}, "fps must be positive"),
+        ({"height_px": 10}, "height_px must be at least 64"),
+        ({"clip_duration_s": 0}, "clip_duration_s > 0"),
+    ],
+)
+def test_movie_section_is_validated(movie: dict, fragment: str) -> None:
+    with pytest.raises(SteerfuseError, match=fragment):
+        from_mapping(Params, {"movie": movie}, source="p.yaml")
+    assert load_params().movie.fps == 40.0  # the repository's params.yaml has the section

@@ -81,10 +81,11 @@ def test_one_frame_per_pair_and_the_strip_holds_runs_predictions(
 
 
 def test_a_window_and_two_models_side_by_side(workspace, run_rows, tmp_path) -> None:
+    times = [float(r["t_s"]) for r in run_rows]  # seconds from the bag's first scan
+    start = f"{times[len(times) // 2]:.3f}"
     out = tmp_path / "two.mp4"
-    code = _movie(workspace, out, "--model", str(workspace.int8), "--start", "0.3")
-    assert main is not None and code == 0
-    inside = [r for r in run_rows if float(r["t_s"]) >= 0.3]
+    assert _movie(workspace, out, "--model", str(workspace.int8), "--start", start) == 0
+    inside = [r for r in run_rows if float(r["t_s"]) >= float(start)]
     assert 0 < len(inside) < len(run_rows)
     n, (w, h) = _frames(out)
     params = load_params(workspace.params_file)
@@ -92,8 +93,9 @@ def test_a_window_and_two_models_side_by_side(workspace, run_rows, tmp_path) -> 
     layout = layout_for((pre.camera["width"], pre.camera["height"]), 2, params.movie)
     assert (n, w, h) == (len(inside), layout.width, layout.height)
     short = tmp_path / "short.mp4"
-    assert _movie(workspace, short, "--start", "0.3", "--duration", "0.25") == 0
-    expected = [r for r in inside if float(r["t_s"]) < 0.55]
+    assert _movie(workspace, short, "--start", start, "--duration", "0.1") == 0
+    expected = [r for r in inside if float(r["t_s"]) < float(start) + 0.1]
+    assert 0 < len(expected) < len(inside)
     assert _frames(short)[0] == len(expected)
 
 

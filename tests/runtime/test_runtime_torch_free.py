@@ -33,7 +33,7 @@ codes = [
     main(["bench", "runtime", "--model", {model!r}, "--params", {params!r}, "--json",
           "--warmup", "0", "--repetitions", "2", "--events", "100"]),
     main(["movie", "--model", {model!r}, "--bag", {bag!r}, "--params", {params!r},
-          "--out", {movie!r}, "--duration", "0.3", "--progress", "lines"]),
+          "--out", {movie!r}, "--start", "0.5", "--duration", "0.2", "--progress", "lines"]),
 ]
 print("RESULT", json.dumps(codes))
 """
