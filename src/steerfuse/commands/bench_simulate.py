@@ -23,6 +23,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     import json
+    import math
     import resource
     import tempfile
     import time
@@ -32,6 +33,7 @@ def run(args: argparse.Namespace) -> int:
 
     from steerfuse.config import DEFAULT_PARAMS, load_params
     from steerfuse.errors import SteerfuseError
+    from steerfuse.progress import Progress
     from steerfuse.sim.recorder import record
     from steerfuse.sim.track import track_names
 
@@ -46,14 +48,16 @@ def run(args: argparse.Namespace) -> int:
         out = Path(tmp) / ("bench.bag" if args.format == "ros1" else "bench")
         cpu0 = time.process_time()
         child0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-        stats = record(
-            params,
-            out,
-            seed=args.seed,
-            duration_s=args.duration,
-            track=args.track,
-            flavour=args.format,
-        )
+        with Progress("bench simulate", math.ceil(args.duration), unit="sim-s") as bar:
+            stats = record(
+                params,
+                out,
+                seed=args.seed,
+                duration_s=args.duration,
+                track=args.track,
+                flavour=args.format,
+                on_second=bar.update,  # ~10 lines in all: nothing against the timing
+            )
         cpu = time.process_time() - cpu0
         child1 = resource.getrusage(resource.RUSAGE_CHILDREN)  # the camera worker, joined
         worker_cpu = (child1.ru_utime + child1.ru_stime) - (child0.ru_utime + child0.ru_stime)

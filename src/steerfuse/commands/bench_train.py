@@ -26,6 +26,7 @@ def run(args: argparse.Namespace) -> int:
     params = load_params(args.params)
     if args.steps < 1:
         raise SteerfuseError(f"--steps must be at least 1, got {args.steps}")
+    from steerfuse.progress import Progress
     from steerfuse.training.bench import bench
     from steerfuse.training.fit import apply_compute, check_variant
 
@@ -33,7 +34,8 @@ def run(args: argparse.Namespace) -> int:
     for v in variants:
         check_variant(v)
     apply_compute(params.train.compute)
-    res = bench(params, variants, steps=args.steps, root=args.root)
+    with Progress("bench train", len(variants), unit="rows") as bar:
+        res = bench(params, variants, steps=args.steps, root=args.root, on_row=bar.update)
     if args.json:
         print(json.dumps(res, indent=2))
         return 0

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import statistics
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -118,13 +119,23 @@ def split_sizes(params: Params, root: str = ".") -> dict[str, int] | None:
     return {s: len(open_split(manifest.parent, s)) for s in ("train", "val", "test")}
 
 
-def bench(params: Params, variants: list[str], *, steps: int, root: str = ".") -> dict[str, Any]:
+def bench(
+    params: Params,
+    variants: list[str],
+    *,
+    steps: int,
+    root: str = ".",
+    on_row: Callable[[], None] | None = None,
+) -> dict[str, Any]:
+    """Time `steps` training steps of every row; `on_row()` after each row (progress)."""
     height, width = input_size(params)
     pairs = split_sizes(params, root)
     rows = []
     for variant in variants:
         timing = time_row(variant, params, height=height, width=width, steps=steps)
         rows.append({**timing.__dict__, "projection": project(timing, params, pairs)})
+        if on_row is not None:
+            on_row()
     total = None
     if pairs:
         total = round(
