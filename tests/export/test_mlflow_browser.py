@@ -147,9 +147,14 @@ def test_runs_table_shows_the_rows_with_dataset_source_and_model(ui, workspace, 
             page.get_by_text("2 matching runs").wait_for(timeout=WAIT_MS)
             text = table.inner_text()
             page.screenshot(path=str(tmp_path / "runs.png"))
+            url = page.url
+            # the documented chart view: a chart per metric, each row a bar
+            page.goto(tracking.comparison_url(uri, experiment_id, charts=True))
+            page.get_by_text("size.params").first.wait_for(timeout=WAIT_MS)
+            page.get_by_text("val/rmse").first.wait_for(timeout=WAIT_MS)
         finally:
             browser.close()
-    assert "/runs" in page.url  # the runs table, not the GenAI overview
+    assert "/runs" in url  # the runs table, not the GenAI overview
     assert "Run Name" in text and "Dataset" in text and "Models" in text
     digest = hashlib.sha256((workspace.dataset / "manifest.json").read_bytes()).hexdigest()
     shown = f"dataset ({digest[: tracking.DIGEST_CHARS]})"

@@ -23,7 +23,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     import json
-    import math
     import resource
     import tempfile
     import time
@@ -48,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
         out = Path(tmp) / ("bench.bag" if args.format == "ros1" else "bench")
         cpu0 = time.process_time()
         child0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-        with Progress("bench simulate", math.ceil(args.duration), unit="sim-s") as bar:
+        with Progress("bench simulate", int(args.duration), unit="sim-s") as bar:
             stats = record(
                 params,
                 out,

@@ -88,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         with (
             staged_bag(out, flavour) as tmp,
-            Progress(f"simulate {out.name}", math.ceil(duration), unit="sim-s") as bar,
+            Progress(f"simulate {out.name}", int(duration), unit="sim-s") as bar,
         ):
             stats = record(
                 params,

@@ -168,8 +168,9 @@ class Renderer:
         L = self.layout
         x0 = L.event_w + L.top_w + i * L.model_w
         panel = np.full((L.panel_h, L.model_w, 3), 36, np.uint8)
-        centre = (L.model_w // 2, L.panel_h // 2)
-        radius = int(min(L.model_w, L.panel_h) * 0.3)
+        # the wheel between the title and the four lines of figures below it
+        centre = (L.model_w // 2, int(L.panel_h * 0.42))
+        radius = int(min(L.model_w, L.panel_h) * 0.25)
         cv2.circle(panel, centre, radius, (120, 120, 120), 3, cv2.LINE_AA)
         colour = MODEL_BGR[i % len(MODEL_BGR)]
         for value, c in ((row["recorded_deg"], RECORDED_BGR), (row["predicted_deg"], colour)):
