@@ -249,7 +249,7 @@ movie:
   strip_range_deg: 25.0       # full scale (+-) of the strip chart and the wheel
   top_view_m: 10.0            # LiDAR from above: metres ahead over the panel's height
   clip_start_s: 1.0           # evaluate: plots/NAME/test_clip.mp4 from this second of the
-  clip_duration_s: 3.0        # first test bag, this long (bounds its size)
+  clip_duration_s: 2.0        # first test bag, this long: bounds its size (3 s measured 2.4 MB)
 
 # --- train / tracking: training, evaluation and MLflow (steerfuse/config/train.py)
 # Default = a CPU smoke profile: the whole `dvc repro` in minutes on 2 cores. Meaningful

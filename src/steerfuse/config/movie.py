@@ -15,7 +15,8 @@ class MovieParams:
     strip_range_deg: float = 25.0  # strip chart's and wheel's full scale (+-)
     top_view_m: float = 10.0  # LiDAR from above: metres ahead over the panel height
     clip_start_s: float = 1.0  # evaluate's clip per row: from this second of the first test bag
-    clip_duration_s: float = 3.0  # ... this long (bounds its size: ~0.2 MB a second measured)
+    # ... this long: bounds its size (measured: 3 s at 738x360, one model, 2.4 MB)
+    clip_duration_s: float = 2.0
 
     def __post_init__(self) -> None:
         if self.fps <= 0:

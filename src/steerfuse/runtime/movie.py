@@ -317,7 +317,10 @@ def make_movie(
         ) as bar:
             counting = _Counting(runner, bar)
             result = replay_bag(counting, bag, params)
-        tracks.append(Track(_name(Path(model)), runner, result.rows, result.summary))
+        name = _name(Path(model))
+        if name in {t.name for t in tracks}:  # same file name in two folders
+            name = f"{name}#{len(tracks) + 1}"
+        tracks.append(Track(name, runner, result.rows, result.summary))
     first = tracks[0]
     for t in tracks[1:]:
         if [r["t_ns"] for r in t.rows] != [r["t_ns"] for r in first.rows]:
