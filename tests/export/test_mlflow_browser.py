@@ -49,9 +49,10 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-@pytest.fixture
-def store(workspace, tmp_path: Path) -> tuple[Path, str]:
-    """(sqlite file, experiment id): the workspace's store plus a `lidar` row."""
+@pytest.fixture(scope="module")
+def store(workspace, tmp_path_factory) -> tuple[Path, str]:
+    """(sqlite file, experiment id): the workspace's store plus a `lidar` row (trained once)."""
+    tmp_path = tmp_path_factory.mktemp("store")
     db = tmp_path / "mlflow.db"
     shutil.copyfile(workspace.root / "mlflow.db", db)
     params = yaml.safe_load(workspace.params_file.read_text())

@@ -148,8 +148,11 @@ def test_refusals_leave_no_file(workspace, tmp_path, capsys) -> None:
     assert list(tmp_path.glob("*.mp4")) == []
 
 
-def test_evaluate_writes_a_short_clip_of_the_exported_row(workspace, run_rows, tmp_path) -> None:
+def test_evaluate_writes_a_short_clip_of_the_exported_row(
+    workspace, run_rows, tmp_path, monkeypatch
+) -> None:
     import yaml
+    from mlflow import MlflowClient
 
     root = tmp_path / "root"
     root.mkdir()
@@ -157,7 +160,9 @@ def test_evaluate_writes_a_short_clip_of_the_exported_row(workspace, run_rows, t
         (root / folder).symlink_to(workspace.root / folder)
     params = yaml.safe_load(workspace.params_file.read_text())
     params["paths"] = {"dataset": str(workspace.dataset)}
-    params["tracking"]["enabled"] = False
+    # a store of its own (the workspace's stays as it is): evaluate opens a run there
+    uri = f"sqlite:///{root / 'mlflow.db'}"
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", uri)
     params["movie"] = {"clip_start_s": 0.2, "clip_duration_s": 0.5, "height_px": 96}
     pfile = root / "params.yaml"
     pfile.write_text(yaml.safe_dump(params))
@@ -168,3 +173,7 @@ def test_evaluate_writes_a_short_clip_of_the_exported_row(workspace, run_rows, t
     pre = SteeringRunner(workspace.onnx).preprocessing
     layout = layout_for((pre.camera["width"], pre.camera["height"]), 1, load_params(pfile).movie)
     assert (n, w, h) == (len(inside), layout.width, layout.height) and n > 0
+    client = MlflowClient(uri)
+    (run,) = client.search_runs([client.get_experiment_by_name("exporttest").experiment_id])
+    logged = {a.path for a in client.list_artifacts(run.info.run_id, "plots")}
+    assert "plots/test_clip.mp4" in logged
