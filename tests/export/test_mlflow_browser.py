@@ -149,10 +149,11 @@ def test_runs_table_shows_the_rows_with_dataset_source_and_model(ui, workspace, 
             text = table.inner_text()
             page.screenshot(path=str(tmp_path / "runs.png"))
             url = page.url
-            # the documented chart view: a chart per metric, each row a bar
+            # the documented chart view: a chart per metric; the per-epoch ones by prefix,
+            # the single figures (size.params, size.flops, test.*, bench.*) in "Model metrics"
             page.goto(tracking.comparison_url(uri, experiment_id, charts=True))
-            page.get_by_text("size.params").first.wait_for(timeout=WAIT_MS)
             page.get_by_text("val/rmse").first.wait_for(timeout=WAIT_MS)
+            page.get_by_text("Model metrics").first.wait_for(timeout=WAIT_MS)
         finally:
             browser.close()
     assert "/runs" in url  # the runs table, not the GenAI overview
