@@ -153,7 +153,13 @@ def test_runs_table_shows_the_rows_with_dataset_source_and_model(ui, workspace, 
             # the single figures (size.params, size.flops, test.*, bench.*) in "Model metrics"
             page.goto(tracking.comparison_url(uri, experiment_id, charts=True))
             page.get_by_text("val/rmse").first.wait_for(timeout=WAIT_MS)
-            page.get_by_text("Model metrics").first.wait_for(timeout=WAIT_MS)
+            section = page.get_by_text("Model metrics").first
+            section.wait_for(timeout=WAIT_MS)
+            section.scroll_into_view_if_needed()  # its charts are drawn once in view
+            page.mouse.move(1200, 600)
+            page.mouse.wheel(0, 800)
+            for metric in ("size.params", "size.flops"):
+                page.get_by_text(metric, exact=True).first.wait_for(timeout=WAIT_MS)
         finally:
             browser.close()
     assert "/runs" in url  # the runs table, not the GenAI overview
