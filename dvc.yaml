@@ -84,8 +84,15 @@ stages:
       - src/steerfuse/training/evaluate.py
       - src/steerfuse/training/metrics.py
       - src/steerfuse/training/plots.py
+      - src/steerfuse/training/clip.py
+      - src/steerfuse/runtime/movie.py
+      # the first seed's run also writes plots/NAME/test_clip.mp4 (logged to MLflow): the
+      # exported model (exports/ROW.onnx, the first seed's) on the first test bag
+      - ${export.out_dir}/${item.variant}.onnx
     params:
       - train.eval_batch_size
+      - train.seeds
+      - movie
     metrics:
       - ${paths.metrics}/${item.variant}@s${item.seed}.json:
           cache: false

@@ -5,7 +5,7 @@ paths:
   dataset: data/dataset
   models: models      # models/NAME/{model.ckpt,normalisation.json,train.json}
   metrics: metrics    # metrics/NAME.json (val/test RMSE, MAE, EVA, size)
-  plots: plots        # plots/NAME/test_predictions.{csv,png}
+  plots: plots        # plots/NAME/test_predictions.{csv,png}, test_clip.mp4
   reports: reports    # reports/table1.{md,csv,png}
 
 topics:
@@ -271,6 +271,15 @@ node:
   diagnostics_topic: /steerfuse/diagnostics  # diagnostic_msgs/DiagnosticArray
   diagnostics_hz: 1.0
   startup_timeout_s: 10.0           # no scan or no events within this after start: fail
+# --- movie: `steerfuse movie` and the evaluate stage's clip per row (steerfuse/config/movie.py)
+movie:
+  fps: 40.0                   # video frames per second: 40 = real time (one frame per scan pair)
+  height_px: 240              # sensor panels' height; the frame is about 3x as wide (1 model)
+  strip_s: 4.0                # seconds of steering history in the strip chart
+  strip_range_deg: 25.0       # full scale (+-) of the strip chart and the wheel
+  top_view_m: 10.0            # LiDAR from above: metres ahead over the panel's height
+  clip_start_s: 1.0           # evaluate: plots/NAME/test_clip.mp4 from this second of the
+  clip_duration_s: 2.0        # first test bag, this long: bounds its size (3 s measured 2.4 MB)
 
 # --- train / tracking: training, evaluation and MLflow (steerfuse/config/train.py)
 # Default = a CPU smoke profile: the whole `dvc repro` in minutes on 2 cores. Meaningful

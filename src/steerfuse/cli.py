@@ -39,6 +39,10 @@ COMMANDS: dict[str, tuple[str, str] | dict[str, tuple[str, str]]] = {
         "replay a bag through an exported model: predictions beside the recorded steering",
     ),
     "node": ("node", "the ROS 1 node on the car: steer from the live scan and event topics"),
+    "movie": (
+        "movie",
+        "a video of a bag through exported models: sensors, steering, error, latency",
+    ),
     "bench": {
         "simulate": (
             "bench_simulate",

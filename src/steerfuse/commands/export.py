@@ -30,9 +30,11 @@ def run(args: argparse.Namespace) -> int:
     from steerfuse.config import load_params
     from steerfuse.config.train import run_name
     from steerfuse.export.variant import export_variant
+    from steerfuse.progress import Progress
 
     params = load_params(args.params)
     model = None if args.seed is None else run_name(args.variant, args.seed)
+    clock = Progress("export", 0, mode="lines")
     report = export_variant(
         params, args.variant, root=args.root, force=args.force, quantize=args.int8, model=model
     )
@@ -68,4 +70,6 @@ def run(args: argparse.Namespace) -> int:
             f"@{ml['alias']} (run {ml['run_id']})",
             flush=True,
         )
+    written = [str(report["onnx"]), *([str(q["onnx"])] if q else [])]
+    clock.done(f"{args.variant} -> {', '.join(written)} (+ its .json report)")
     return 0

@@ -12,6 +12,7 @@ from steerfuse.config.common import Calibration, Camera, Extrinsics, Sequence, T
 from steerfuse.config.extract import ExtractParams
 from steerfuse.config.loader import from_mapping
 from steerfuse.config.model import ModelParams
+from steerfuse.config.movie import MovieParams
 from steerfuse.config.node import NodeParams
 from steerfuse.config.overlay import read_params_mapping
 from steerfuse.config.report import ReportParams
@@ -50,6 +51,7 @@ class Params:
     export: ExportParams = field(default_factory=ExportParams)
     runtime: RuntimeParams = field(default_factory=RuntimeParams)
     node: NodeParams = field(default_factory=NodeParams)
+    movie: MovieParams = field(default_factory=MovieParams)
     robustness: RobustnessParams = field(default_factory=RobustnessParams)
     study: StudyParams = field(default_factory=StudyParams)
     report: ReportParams = field(default_factory=ReportParams)
@@ -80,6 +82,7 @@ __all__ = [
     "ExtractParams",
     "Extrinsics",
     "ModelParams",
+    "MovieParams",
     "NodeParams",
     "Params",
     "Paths",
