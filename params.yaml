@@ -335,3 +335,24 @@ tracking:
   uri: sqlite:///mlflow.db    # MLFLOW_TRACKING_URI overrides (e.g. a team server)
   enabled: true
   log_checkpoint: true        # the best checkpoint as a run artifact
+
+# --- drive: closed-loop drives, `steerfuse drive` (steerfuse/config/drive.py)
+drive:
+  starts:                     # (track, seed) of the simulator: layout, start and direction;
+    - {track: hall, seed: 201}  # none of them among `sequences` (never trained on)
+    - {track: random, seed: 202}
+    - {track: random, seed: 203}
+  laps: 1
+  max_duration_s: 25.0        # a drive ends after `laps`, at a collision or at this time
+  speed_scale: 1.0            # x the expert's speed profile (e.g. 1.2: faster than trained)
+  latency: fixed              # fixed (latency_s, deterministic) | measured (compute time)
+  latency_s: 0.010            # pair closed -> command in force (then at the next control tick)
+  render_px: 2.0              # camera renders every N px of motion (recordings: 1). Measured
+                              # on one expert drive against 1 px, 4x4-block event counts: 2 px
+                              # 0.97x the events, corr 0.990, 2-3x faster; 4 px 0.91x, 0.974
+  completion_progress: 0.99   # a lap counts as completed at this fraction (f1tenth_benchmarks)
+  openloop_duration_s: 8.0    # expert drives this long with the model watching (0 = all)
+  footprint:                  # the car's outline from the rear axle (f1tenth_gym's car)
+    length_m: 0.58
+    width_m: 0.31
+    rear_overhang_m: 0.125

@@ -38,6 +38,10 @@ COMMANDS: dict[str, tuple[str, str] | dict[str, tuple[str, str]]] = {
         "run",
         "replay a bag through an exported model: predictions beside the recorded steering",
     ),
+    "drive": (
+        "drive",
+        "closed loop: an exported model (or the expert) steers the simulated car; metrics, plots",
+    ),
     "node": ("node", "the ROS 1 node on the car: steer from the live scan and event topics"),
     "movie": (
         "movie",

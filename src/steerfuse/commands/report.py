@@ -21,6 +21,10 @@ def run(args: argparse.Namespace) -> int:
         from steerfuse.report import write_table1
 
         written = write_table1(params, root=args.root)
+    elif params.study.kind == "closedloop":
+        from steerfuse.closedloop.report import write_closed_loop_report
+
+        written = write_closed_loop_report(params, root=args.root)
     else:
         from steerfuse.report_studies import write_study_report
 

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from steerfuse.config.common import Calibration, Camera, Extrinsics, Sequence, Topics
+from steerfuse.config.drive import DriveParams
 from steerfuse.config.extract import ExtractParams
 from steerfuse.config.loader import from_mapping
 from steerfuse.config.model import ModelParams
@@ -55,6 +56,7 @@ class Params:
     robustness: RobustnessParams = field(default_factory=RobustnessParams)
     study: StudyParams = field(default_factory=StudyParams)
     report: ReportParams = field(default_factory=ReportParams)
+    drive: DriveParams = field(default_factory=DriveParams)
 
 
 def load_params(
@@ -78,6 +80,7 @@ __all__ = [
     "DEFAULT_PARAMS",
     "Calibration",
     "Camera",
+    "DriveParams",
     "ExportParams",
     "ExtractParams",
     "Extrinsics",

@@ -21,12 +21,13 @@ from typing import Any, Literal
 
 from steerfuse.errors import SteerfuseError
 
-StudyKind = Literal["table1", "latent", "components", "robustness"]
+StudyKind = Literal["table1", "latent", "components", "robustness", "closedloop"]
 STUDY_NAMES = {
     "table1": "table1",
     "latent": "ablation-latent",
     "components": "ablation-components",
     "robustness": "robustness",
+    "closedloop": "closed-loop",
 }
 _RUN_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 # what a run may change: how the network is built and trained, nothing about the data
@@ -64,9 +65,9 @@ class StudyParams:
                 raise ValueError(f"run name {name!r}: letters, digits, '.', '_', '-' only")
         if self.kind in ("latent", "components") and not self.runs:
             raise ValueError(f"a {self.kind} study needs runs")
-        if self.kind == "robustness" and not self.variants:
-            raise ValueError("a robustness study needs variants")
-        if self.kind in ("table1", "robustness") and self.runs:
+        if self.kind in ("robustness", "closedloop") and not self.variants:
+            raise ValueError(f"a {self.kind} study needs variants")
+        if self.kind in ("table1", "robustness", "closedloop") and self.runs:
             raise ValueError(f"runs belong to the training studies, not to kind {self.kind}")
 
     @property

@@ -3,7 +3,8 @@
 `Simulator(params, seed, track).reset()` places the car; each `step(steering, speed)`
 applies one command for one control period (1 / controller rate) and returns what the
 sensors produced meanwhile. The recorder drives it with the built-in pure pursuit; a
-trained model can drive it the same way.
+trained model can drive it the same way. `camera=False` leaves the event camera out
+(no rendering, no events): a closed-loop drive of a LiDAR-only policy does not pay for it.
 """
 
 from __future__ import annotations
@@ -66,9 +67,12 @@ def camera_poses(params: Params) -> tuple[CameraPose, CameraPose]:
 
 
 class Simulator:
-    def __init__(self, params: Params, seed: int, track: str = "random") -> None:
+    def __init__(
+        self, params: Params, seed: int, track: str = "random", *, camera: bool = True
+    ) -> None:
         self.params = params
         self.seed = seed
+        self.camera = camera
         sim = params.sim
         seeds = np.random.SeedSequence(seed).spawn(6)
         self._seeds = seeds
@@ -86,14 +90,18 @@ class Simulator:
         self.lens = make_lens(
             cam, self.true_camera.xyz_m, self.true_camera.rpy_deg, sim.renderer.margin_px
         )
-        self.renderer = Renderer(
-            self.track,
-            self.lens,
-            self.camera_in_car,
-            sim.world,
-            sim.textures,
-            sim.renderer,
-            np.random.default_rng(seeds[1]),
+        self.renderer = (
+            None
+            if not camera
+            else Renderer(
+                self.track,
+                self.lens,
+                self.camera_in_car,
+                sim.world,
+                sim.textures,
+                sim.renderer,
+                np.random.default_rng(seeds[1]),
+            )
         )
         self.width, self.height = cam.width, cam.height
         self.dt = 1.0 / sim.controller.rate_hz
@@ -141,6 +149,9 @@ class Simulator:
         self._traj = Trajectory()
         self._traj.extend([(0.0, *self._state_row())])
         self._next_scan = 0
+        self._t_camera = 0.0
+        if self.renderer is None:
+            return self._observation([], empty_events(), 0)
         view = self.renderer.view(p0[0], p0[1], yaw)
         bands = self.renderer.bands
         self.sensor.reset(np.vstack([self.renderer.render_band(view, b) for b in bands]), 0.0)
@@ -154,7 +165,6 @@ class Simulator:
             rig = CameraRig(self.renderer, self.sensor, remote_ids, sim.renderer)
             rig.start(first)
             self._remote = RemoteRig(rig)
-        self._t_camera = 0.0
         return self._observation([], empty_events(), 0)
 
     def _state_row(self) -> tuple[float, ...]:
@@ -190,7 +200,7 @@ class Simulator:
         self._k += 1
         t1 = self.time_s
         self._traj.extend(rows)
-        events, renders = self._camera(rows, t1)
+        events, renders = self._camera(rows, t1) if self.camera else (empty_events(), 0)
         scans = self._scans(t1)
         self._traj.trim(t1)
         return self._observation(scans, events, renders)

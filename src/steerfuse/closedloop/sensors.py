@@ -1,0 +1,84 @@
+"""Does an exported model fit the simulator's sensors, and does it look at the events?"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from steerfuse.config import Params
+from steerfuse.errors import SteerfuseError
+from steerfuse.preprocess.geometry import camera_matrix, lidar_to_optical
+from steerfuse.runtime.runner import SteeringRunner
+from steerfuse.sim.lidar import Lidar
+
+
+def simulator_facts(params: Params) -> dict[str, object]:
+    """What the simulated car's bags carry: sensor size, LaserScan layout, nominal calibration."""
+    cam, lid = params.calibration.camera, params.sim.lidar
+    pose = params.calibration.camera_in_lidar
+    rot, trans = lidar_to_optical(pose.xyz_m, pose.rpy_deg)
+    beams = Lidar(lid, (0.0, 0.0), None, None).n_beams
+    return {
+        "sensor size": [cam.width, cam.height],
+        "scan beams": beams,
+        "scan angle_min": lid.angle_min_rad,
+        "scan angle_increment": lid.angle_increment_rad,
+        "scan range_min": lid.range_min_m,
+        "scan range_max": lid.range_max_m,
+        "camera K": camera_matrix(cam.fx, cam.fy, cam.cx, cam.cy).tolist(),
+        "camera D": list(cam.distortion),
+        "camera R_lidar_to_optical": rot.tolist(),
+        "camera t_lidar_to_optical": trans.tolist(),
+    }
+
+
+def model_facts(runner: SteeringRunner) -> dict[str, object]:
+    pre = runner.preprocessing
+    r, s, c = pre.resolution, pre.scan, pre.camera
+    return {
+        "sensor size": [r["sensor_width"], r["sensor_height"]],
+        "scan beams": s["beams"],
+        "scan angle_min": s["angle_min"],
+        "scan angle_increment": s["angle_increment"],
+        "scan range_min": s["range_min"],
+        "scan range_max": s["range_max"],
+        "camera K": c["K"],
+        "camera D": c["D"],
+        "camera R_lidar_to_optical": c["R_lidar_to_optical"],
+        "camera t_lidar_to_optical": c["t_lidar_to_optical"],
+    }
+
+
+def _close(a: object, b: object) -> bool:
+    x, y = np.asarray(a, np.float64).ravel(), np.asarray(b, np.float64).ravel()
+    if x.size != y.size:  # distortion as 4, 5 or 8 coefficients: missing ones are 0
+        n = max(x.size, y.size)
+        x, y = np.pad(x, (0, n - x.size)), np.pad(y, (0, n - y.size))
+    return bool(np.allclose(x, y, rtol=1e-5, atol=1e-7))
+
+
+def check_model_fits(runner: SteeringRunner, params: Params) -> None:
+    """Refuse a model trained on other sensors than the simulator's (one clear error).
+
+    The bird's-eye-view depth map does not use the camera projection, so K/D/R/t only count
+    for the camera view.
+    """
+    sim, model = simulator_facts(params), model_facts(runner)
+    for key, value in sim.items():
+        if key.startswith("camera ") and runner.preprocessing.view != "camera":
+            continue
+        if not _close(value, model[key]):
+            raise SteerfuseError(
+                f"{key} is {model[key]} in the model, but the simulator's sensors have {value}",
+                file=str(runner.path),
+            )
+
+
+def uses_events(runner: SteeringRunner, seed: int = 0) -> bool:
+    """Whether the network's output depends on its events input (a LiDAR-only row does not),
+    tried on two random inputs: if not, the drive can leave the camera out, exactly."""
+    rng = np.random.default_rng(seed)
+    pre = runner.preprocessing
+    depth = rng.standard_normal((1, *pre.depth_shape)).astype(np.float32)
+    a = runner.infer(depth, np.zeros((1, *pre.events_shape), np.float32))
+    b = runner.infer(depth, rng.standard_normal((1, *pre.events_shape)).astype(np.float32) * 3)
+    return not np.array_equal(a, b)

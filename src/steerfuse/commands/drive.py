@@ -1,0 +1,78 @@
+"""`steerfuse drive --model exports/NAME.onnx`: the exported model steers the simulated car.
+
+Through the car's torch-free runner and the shared streaming core; `--expert` drives the
+simulator's pure pursuit through the same loop instead (the reference row).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from steerfuse.commands._common import add_params_argument, add_root_argument
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    who = parser.add_mutually_exclusive_group(required=True)
+    who.add_argument("--model", metavar="FILE", help="an exported .onnx model")
+    who.add_argument("--expert", action="store_true", help="the simulator's pure pursuit")
+    parser.add_argument("--name", help="row name (default: the model file's stem, or expert)")
+    parser.add_argument("--track", help="one start on this track instead of drive.starts")
+    parser.add_argument("--seed", type=int, help="the seed of that start (default 0)")
+    length = parser.add_mutually_exclusive_group()
+    length.add_argument("--laps", type=int, metavar="N", help="laps per drive (default drive.laps)")
+    length.add_argument(
+        "--duration", type=float, metavar="S", help="drive S simulated seconds, not laps"
+    )
+    parser.add_argument(
+        "--out",
+        metavar="DIR",
+        help="write NAME.json and the plots here (default: metrics/drive, plots/drive)",
+    )
+    add_params_argument(parser)
+    add_root_argument(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from steerfuse.closedloop.row import EXPERT, drive_row
+    from steerfuse.config import load_params
+    from steerfuse.config.drive import DriveStart
+    from steerfuse.errors import SteerfuseError
+
+    params = load_params(args.params)
+    starts = None
+    if args.track is not None or args.seed is not None:
+        starts = (DriveStart(args.track or params.drive.starts[0].track, args.seed or 0),)
+    if args.laps is not None and args.laps < 1:
+        raise SteerfuseError(f"--laps must be a positive integer, got {args.laps}")
+    if args.duration is not None and not args.duration > 0:
+        raise SteerfuseError(f"--duration must be positive, got {args.duration}")
+    laps = args.laps
+    duration = args.duration
+    if duration is not None:
+        laps = 0  # drive for the time given, however many laps that is
+    name = args.name or (EXPERT if args.expert else Path(args.model).stem)
+    record = drive_row(
+        params,
+        name,
+        None if args.expert else args.model,
+        starts=starts,
+        laps=laps,
+        duration_s=duration,
+        out=args.out,
+        root=args.root,
+    )
+    a = record["aggregate"]
+    print(f"{name}: {a['drives']} drives in {record['wall_s']:.1f} s wall")
+    for d in record["drives"]:
+        print(
+            f"  {d['track']:>8} seed {d['seed']:<5} {d['end']:<9} progress {d['progress']:.3f}  "
+            f"lap {d['lap_time_s'] or '-'} s  cte mean {d['cross_track_mean_m']} m "
+            f"max {d['cross_track_max_m']} m  open-loop RMSE {d['openloop_rmse_deg']} deg"
+        )
+    print(
+        f"completion {a['completion_rate']}, progress {a['progress_mean']}, collisions "
+        f"{a['collisions']}, deadline misses {a['deadline_miss_share']}"
+    )
+    return 0

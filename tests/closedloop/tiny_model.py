@@ -1,0 +1,150 @@
+"""A tiny hand-built steerfuse ONNX model for closed-loop tests (no training).
+
+steering_deg = bias + gain * mean((right - left half) of the newest depth map) + event_gain *
+mean(events): with event_gain 0 the output ignores the events input (a LiDAR-only row).
+The metadata is the preprocessing of the test parameters' simulated sensors.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import onnx
+from onnx import TensorProto, helper, numpy_helper
+
+from steerfuse.closedloop.sensors import simulator_facts
+from steerfuse.config import Params
+from steerfuse.preprocess.events import EventFrameSpec
+from steerfuse.preprocess.normalise import NormStats
+from steerfuse.runtime.metadata import (
+    FORMAT,
+    FORMAT_VERSION,
+    INPUT_DEPTH,
+    INPUT_EVENTS,
+    KEY_FORMAT,
+    KEY_PREPROCESSING,
+    KEY_VARIANT,
+    OUTPUT,
+    Preprocessing,
+)
+
+PARAMS = {
+    "calibration": {
+        "camera": {"width": 86, "height": 65, "fx": 56.6, "fy": 56.5, "cx": 43.4, "cy": 33.4}
+    },
+    "drive": {
+        "starts": [{"track": "oval", "seed": 301}],
+        "max_duration_s": 1.0,
+        "openloop_duration_s": 0.5,
+    },
+    "runtime": {"threads": 1},
+    "tracking": {"experiment": "closed-loop", "uri": "sqlite:///mlflow.db"},
+}
+
+
+def preprocessing(params: Params) -> Preprocessing:
+    facts = simulator_facts(params)
+    ex = params.extract
+    width, height = facts["sensor size"]
+    spec = EventFrameSpec(
+        width=width,
+        height=height,
+        downscale=ex.downscale,
+        representation=ex.events.representation,
+        time_bins=ex.events.time_bins,
+        dtype=ex.events.dtype,
+    )
+    stats = NormStats(0.1, 0.2, (0.5,) * spec.channels, (1.0,) * spec.channels, ())
+    return Preprocessing(
+        resolution={
+            "width": spec.out_width,
+            "height": spec.out_height,
+            "sensor_width": width,
+            "sensor_height": height,
+            "downscale": spec.downscale,
+        },
+        events={
+            "representation": spec.representation,
+            "time_bins": spec.time_bins,
+            "dtype": spec.dtype,
+        },
+        depth={
+            "view": ex.depth.view,
+            "max_range_m": ex.depth.max_range_m,
+            "min_depth_m": ex.depth.min_depth_m,
+            "fov_margin": ex.depth.fov_margin,
+            "bev_range_m": ex.depth.bev_range_m,
+        },
+        camera={
+            "width": width,
+            "height": height,
+            "K": facts["camera K"],
+            "D": facts["camera D"],
+            "R_lidar_to_optical": facts["camera R_lidar_to_optical"],
+            "t_lidar_to_optical": facts["camera t_lidar_to_optical"],
+        },
+        scan={
+            "angle_min": facts["scan angle_min"],
+            "angle_increment": facts["scan angle_increment"],
+            "range_min": facts["scan range_min"],
+            "range_max": facts["scan range_max"],
+            "beams": facts["scan beams"],
+        },
+        normalisation=stats.to_dict(),
+    )
+
+
+def write_model(
+    path: Path,
+    params: Params,
+    *,
+    gain: float = 40.0,
+    event_gain: float = 0.0,
+    bias: float = 0.0,
+    variant: str = "tiny",
+    pre: Preprocessing | None = None,
+) -> Path:
+    pre = pre or preprocessing(params)
+    _, h, w = pre.depth_shape
+    c = pre.events_shape[0]
+    mask = np.zeros((1, 2, h, w), np.float32)
+    mask[0, 1, :, : w // 2] = -1.0  # image left = the car's left: a near left wall steers right
+    mask[0, 1, :, w - w // 2 :] = 1.0
+    nodes = [
+        helper.make_node("Mul", [INPUT_DEPTH, "mask"], ["d1"]),
+        helper.make_node("ReduceMean", ["d1"], ["d2"], axes=[1, 2, 3], keepdims=0),
+        helper.make_node("Mul", ["d2", "gain"], ["d3"]),
+        helper.make_node("ReduceMean", [INPUT_EVENTS], ["e1"], axes=[1, 2, 3], keepdims=0),
+        helper.make_node("Mul", ["e1", "event_gain"], ["e2"]),
+        helper.make_node("Add", ["d3", "e2"], ["s1"]),
+        helper.make_node("Add", ["s1", "bias"], [OUTPUT]),
+    ]
+    inits = [
+        numpy_helper.from_array(mask, "mask"),
+        numpy_helper.from_array(np.array(gain * h * w / (h * w // 2), np.float32), "gain"),
+        numpy_helper.from_array(np.array(event_gain, np.float32), "event_gain"),
+        numpy_helper.from_array(np.array(bias, np.float32), "bias"),
+    ]
+    graph = helper.make_graph(
+        nodes,
+        "tiny",
+        [
+            helper.make_tensor_value_info(INPUT_DEPTH, TensorProto.FLOAT, ["batch", 2, h, w]),
+            helper.make_tensor_value_info(INPUT_EVENTS, TensorProto.FLOAT, ["batch", c, h, w]),
+        ],
+        [helper.make_tensor_value_info(OUTPUT, TensorProto.FLOAT, ["batch"])],
+        inits,
+    )
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
+    model.ir_version = 8
+    helper.set_model_props(
+        model,
+        {
+            KEY_FORMAT: f"{FORMAT}/{FORMAT_VERSION}",
+            KEY_PREPROCESSING: pre.to_json(),
+            KEY_VARIANT: variant,
+        },
+    )
+    onnx.save(model, str(path))
+    return path
