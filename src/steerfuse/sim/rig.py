@@ -16,6 +16,7 @@ import contextlib
 import multiprocessing as mp
 from collections.abc import Sequence
 
+import cv2
 import numpy as np
 
 from steerfuse.config.sim import RendererParams
@@ -177,7 +178,16 @@ class RemoteRig:
         ctx = mp.get_context("fork")
         self._conn, child = ctx.Pipe()
         self._proc = ctx.Process(target=_serve, args=(child, rig), daemon=True)
-        self._proc.start()
+        # A forked child inherits OpenCV's thread pool without its threads: once the parent
+        # has run a parallel cv2 call (a second Simulator in one process, as `steerfuse drive`
+        # makes), the child's first warpPerspective waits forever for them. Fork while the
+        # pool is serial, then give the parent its threads back.
+        threads = cv2.getNumThreads()
+        cv2.setNumThreads(1)
+        try:
+            self._proc.start()
+        finally:
+            cv2.setNumThreads(threads)
         child.close()
 
     def submit(self, rows: Sequence[tuple[float, ...]], t_end: float) -> None:
