@@ -60,7 +60,7 @@ def test_simulate_killed_then_rerun_is_identical(work: Path) -> None:
         work,
         lambda: bool(temporaries(work, out.name)) and temporaries(work, out.name)[0].exists(),
         seed=1,
-        max_delay_s=1.0,
+        max_delay_s=0.05,  # soon after the bag's temporary appears: mid-write on any machine
     )
     assert landed
     assert not out.exists() and temporaries(work, out.name)  # the temporary is hidden
@@ -85,7 +85,11 @@ def test_extract_killed_then_rerun_is_identical(work: Path, seed: int) -> None:
         max_delay_s=0.1,
     )
     assert landed
-    assert not out.exists()
+    if out.exists():
+        # the kill landed between the atomic rename and the process's exit (a tiny bag on an
+        # idle machine): what sits there is the whole dataset
+        assert _dataset_bytes(out) == _dataset_bytes(ref)
+        return
     done = steerfuse([*args, out.name], work)
     assert done.returncode == 0, done.stderr
     assert _dataset_bytes(out) == _dataset_bytes(ref)

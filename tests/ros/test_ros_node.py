@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import math
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -84,12 +85,15 @@ def test_node_steers_like_run_and_stops_when_the_sensors_stop(ros, workspace, tm
     assert play.returncode == 0, play.log.read_text()
     # playback has ended: the sensors are silent; give the watchdog time to say so
     ros.wait_for("the node's first stop", lambda: "stopping the car" in node.log.read_text(), 10)
-    import time
-
     time.sleep(1.2)  # at least one diagnostics message after the stop
     assert ros.stop(node) == 0, node.log.read_text()
     ros.stop(rec)  # Debian's rosbag wrapper exits 1 on SIGINT (a TypeError in its handler)
-    assert recorded.is_file()  # ...but its recorder child closed the bag
+    # ...but its recorder child, sent the same SIGINT, closes the bag (renames the .active
+    # file) on its own time, after the wrapper has exited
+    closing = time.monotonic() + 20
+    while not recorded.is_file() and time.monotonic() < closing:
+        time.sleep(0.1)
+    assert recorded.is_file()
 
     steer: dict[int, float] = {}
     stops: list[int] = []  # receive times

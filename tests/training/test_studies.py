@@ -154,7 +154,8 @@ def test_repository_studies_load_and_name_their_runs() -> None:
         assert p.paths.reports == "reports"
     # the DVC files: stage names carry the run, commands are steerfuse subcommands
     stages = yaml.safe_load((REPO / "pipelines/ablation-latent/dvc.yaml").read_text())["stages"]
-    assert "steerfuse train --run ${key}" in stages["train"]["do"]["cmd"]
+    assert set(stages["train"]["matrix"]) == {"run", "seed"}  # one stage per (run, seed)
+    assert "steerfuse train --run ${item.run} --seed ${item.seed}" in stages["train"]["cmd"]
     robust_stages = yaml.safe_load((REPO / "pipelines/robustness/dvc.yaml").read_text())["stages"]
     assert "steerfuse robustness --variant ${item}" in robust_stages["robustness"]["do"]["cmd"]
 
