@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import math
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -26,6 +27,7 @@ pytestmark = pytest.mark.slow  # the shared trained workspace, and real ROS proc
 
 SCAN, EVENTS = "/scan", "/dvs/events"
 CMD, DIAG = "/steerfuse_test/cmd", "/steerfuse/diagnostics"
+TOPICS = (SCAN, EVENTS)
 TIMEOUT_S = 0.1
 # Half speed: on the 2-core CI machine (or a loaded laptop) inference may take longer than the
 # 25 ms scan period, and a backlog would test the machine, not the node. Latency at 1x is
@@ -168,3 +170,79 @@ def test_a_model_for_another_camera_is_refused_with_one_message(ros, workspace, 
     assert len(errors) == 1, log
     assert "the live camera is 96x72, but the model" in errors[0]
     assert "86x65" in errors[0] and EVENTS in errors[0]
+
+
+def _pause_service(ros) -> str:
+    """The name under which `rosbag play` offers std_srvs/SetBool pause_playback."""
+    _pubs, _subs, services = ros.master().getSystemState()
+    names = [name for name, _nodes in services if name.endswith("/pause_playback")]
+    return names[0] if names else ""
+
+
+def test_watchdog_stops_the_car_when_playback_pauses_and_steers_again(ros, workspace, tmp_path):
+    summary = tmp_path / "summary.json"
+    node = _start_node(ros, workspace.onnx, _node_params(workspace, tmp_path), summary)
+    ros.wait_for(
+        "the node's subscriptions", lambda: ros.subscribed(SCAN) and ros.subscribed(EVENTS)
+    )
+    recorded = tmp_path / "paused.bag"
+    rec = ros.start(["rosbag", "record", "-O", str(recorded), CMD, SCAN], "record")
+    ros.wait_for("rosbag record", lambda: ros.subscribed(CMD) and ros.subscribed(SCAN, 2))
+    play = ros.start(
+        [
+            "rosbag",
+            "play",
+            "-q",
+            "-d",
+            "0.5",
+            "-r",
+            RATE,
+            str(workspace.test_bag),
+            "--topics",
+            *TOPICS,
+        ],
+        "play",
+    )
+    ros.wait_for("rosbag play's pause service", lambda: bool(_pause_service(ros)), 30)
+    ros.wait_for("the node's first commands", lambda: ros.subscribed(CMD), 30)
+    time.sleep(2.5)  # steering on the first pairs
+
+    def pause(on: bool) -> None:
+        call = ["rosservice", "call", _pause_service(ros), f"data: {str(on).lower()}"]
+        done = subprocess.run(call, env=ros.env, capture_output=True, text=True, timeout=30)
+        assert done.returncode == 0, done.stdout + done.stderr
+
+    pause(True)
+    time.sleep(1.0)  # ten watchdog timeouts without a scan or an event
+    pause(False)
+    play.wait(120)
+    assert play.returncode == 0, play.log.read_text()
+    time.sleep(0.5)
+    assert ros.stop(node) == 0, node.log.read_text()
+    ros.stop(rec)
+    closing = time.monotonic() + 20
+    while not recorded.is_file() and time.monotonic() < closing:
+        time.sleep(0.1)
+    assert recorded.is_file()
+
+    scans: list[int] = []
+    commands: list[tuple[int, bool]] = []  # receive time, is a stop
+    with open_bag(recorded) as bag:
+        for topic, time_ns, raw in bag.messages([CMD, SCAN]):
+            if topic == SCAN:
+                scans.append(time_ns)
+                continue
+            msg = bag.deserialize(raw, T.ACKERMANN_DRIVE_STAMPED, topic=topic, time_ns=time_ns)
+            commands.append((time_ns, msg.drive.speed == 0.0 and msg.drive.steering_angle == 0.0))
+    gaps = np.diff(scans)
+    k = int(np.argmax(gaps))
+    assert gaps[k] > 0.5e9, "no pause in the recorded scans"  # the pause (1 s), not scan gaps
+    paused_from, resumed_at = scans[k], scans[k + 1]
+    stops = [t for t, stop in commands if stop and paused_from < t < resumed_at]
+    assert stops, "no stop while playback was paused"
+    gap_s = (stops[0] - paused_from) / 1e9
+    assert gap_s + 0.01 > TIMEOUT_S and gap_s < TIMEOUT_S + 0.15, gap_s
+    # before the pause it steered, and after it steers again
+    assert any(not stop for t, stop in commands if t < paused_from)
+    assert any(not stop for t, stop in commands if t > resumed_at)
+    assert node.log.read_text().count("stopping the car") >= 1
