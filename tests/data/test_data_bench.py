@@ -44,7 +44,14 @@ def test_bench_command_json(tmp_path: Path, capsys) -> None:
         ]
     )
     assert code == 0
-    res = json.loads(capsys.readouterr().out)
+    captured = capsys.readouterr()
+    res = json.loads(captured.out)  # stdout holds the JSON object alone
+    # progress: one line per run (six), then the summary, all on stderr
+    lines = captured.err.strip().splitlines()
+    assert [ln.removeprefix("[bench extract] ").split(" ")[0] for ln in lines[:6]] == [
+        f"{k}/6" for k in range(1, 7)
+    ]
+    assert lines[-1].startswith("[bench extract] done: ") and "events/s fast path" in lines[-1]
     for key in (
         "fast_events_per_s",
         "reference_events_per_s",

@@ -36,8 +36,13 @@ def test_json_figures_beside_pytorch_eager_written_and_logged(
         str(workspace.params_file),
     ]
     assert main([*args, "--root", str(workspace.root), "--json", "--out", str(out)]) == 0
-    res = json.loads(capsys.readouterr().out)
+    captured = capsys.readouterr()
+    res = json.loads(captured.out)  # stdout holds the JSON object alone
     assert json.loads(out.read_text()) == res
+    # progress on stderr: a line per phase, then what was measured and where it was written
+    lines = captured.err.strip().splitlines()
+    assert [ln for ln in lines if ln.startswith("[bench runtime] ") and "/3 phases" in ln]
+    assert lines[-1].startswith("[bench runtime] done: ") and lines[-1].find(str(out)) > 0
     for key in KEYS:
         assert key in res, key
     assert res["target_fps"] == 260.0 and res["repetitions"] == 5 and res["threads"] == 1

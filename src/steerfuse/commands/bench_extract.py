@@ -43,9 +43,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     import json
+    import sys
 
-    from steerfuse.data.bench_extract import benchmark
+    from steerfuse.data.bench_extract import BENCH_RUNS, benchmark
     from steerfuse.errors import SteerfuseError
+    from steerfuse.progress import Progress
 
     if args.seconds <= 0 or args.template_seconds <= 0 or args.rate < 0:
         raise SteerfuseError("--seconds and --template-seconds must be positive, --rate >= 0")
@@ -54,8 +56,10 @@ def run(args: argparse.Namespace) -> int:
 
         if not Path(args.template).is_file():
             raise SteerfuseError("no such ROS1 bag", file=args.template)
+    progress = Progress("bench extract", BENCH_RUNS, unit="runs")
     res = benchmark(
         args.seconds,
+        progress=progress,
         representation=args.representation,
         template=args.template,
         template_seconds=args.template_seconds,
@@ -63,6 +67,12 @@ def run(args: argparse.Namespace) -> int:
         rate=args.rate or None,
         workdir=args.workdir,
     )
+    summary = (
+        f"{res['fast_events_per_s'] / 1e6:.1f} M events/s fast path, "
+        f"{res['speedup']:.0f}x rosbags' deserialiser"
+    )
+    # stdout carries only the JSON object with --json: the summary goes to stderr then
+    progress.done(summary, stream=sys.stderr if args.json else None)
     if args.json:
         print(json.dumps(res, indent=2))
         return 0

@@ -106,11 +106,13 @@ def _mlflow(params, runner, res: dict, out, root: str) -> None:
 
 def run(args: argparse.Namespace) -> int:
     import json
+    import sys
     from pathlib import Path
 
     from steerfuse.atomic import write_text_atomic
     from steerfuse.config import DEFAULT_PARAMS, load_params
     from steerfuse.errors import SteerfuseError
+    from steerfuse.progress import Progress
     from steerfuse.runtime.bench import benchmark
     from steerfuse.runtime.runner import SteeringRunner
 
@@ -125,6 +127,8 @@ def run(args: argparse.Namespace) -> int:
     if args.out and Path(args.out).is_dir():
         raise SteerfuseError("is a folder, not a file", file=args.out)
     runner = SteeringRunner(args.model, threads=threads)
+    # one line per phase: onnxruntime + the runner, PyTorch eager, the record (file, MLflow)
+    progress = Progress("bench runtime", 3, unit="phases")
     res = benchmark(
         runner,
         warmup=warmup,
@@ -133,10 +137,12 @@ def run(args: argparse.Namespace) -> int:
         target_fps=rt.target_fps,
         threads=threads,
     )
+    progress.update()
     if rt.torch_eager and not args.no_torch:
         _torch_eager(runner, res, args, params, warmup, reps)
     else:
         res["torch_eager_note"] = "skipped (--no-torch or runtime.torch_eager: false)"
+    progress.update()
     out = None
     if args.out:
         out = Path(args.out)
@@ -148,6 +154,13 @@ def run(args: argparse.Namespace) -> int:
         _mlflow(params, runner, res, out, args.root)
         if out is not None:
             write_text_atomic(out, json.dumps(res, indent=2) + "\n")
+    progress.update()
+    where = f" -> {out}" if out is not None else ""
+    # stdout carries only the JSON object with --json: the summary goes to stderr then
+    progress.done(
+        f"{res['end_to_end_fps']:.1f} FPS end to end, model alone {res['fps']:.1f}{where}",
+        stream=sys.stderr if args.json else None,
+    )
     if args.json:
         print(json.dumps(res, indent=2))
         return 0

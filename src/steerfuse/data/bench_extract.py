@@ -29,6 +29,10 @@ import numpy as np
 
 from steerfuse.bags.events import NS
 from steerfuse.bags.types import EVENT_ARRAY, LASER_SCAN, typestore
+from steerfuse.progress import Progress
+
+# what `benchmark` runs, for its progress: template, 2 x (one process, two workers), reference
+BENCH_RUNS = 6
 
 TOPIC_SCAN, TOPIC_EVENTS = "/scan", "/dvs/events"
 
@@ -290,8 +294,13 @@ def benchmark(
     template_skip_s: float = 1.5,
     rate: float | None = 10e6,
     workdir: str | None = None,
+    progress: Progress | None = None,
 ) -> dict[str, Any]:
-    """Fast path on simulated bags of `seconds` and 2x`seconds`, and the reference."""
+    """Fast path on simulated bags of `seconds` and 2x`seconds`, and the reference.
+
+    `progress` counts its six runs: template, then one process and two workers per bag
+    length, then the reference."""
+    step = progress.update if progress is not None else (lambda n=1: None)
     with tempfile.TemporaryDirectory(prefix="steerfuse-bench-", dir=workdir) as tmp:
         t0 = time.perf_counter()
         if template is None:
@@ -299,6 +308,7 @@ def benchmark(
         else:
             src = Path(template)
         simulated_s = time.perf_counter() - t0
+        step()
         results, parallel = {}, {}
         for label, length in (("short", seconds), ("long", 2 * seconds)):
             bag = Path(tmp) / f"{label}.bag"
@@ -307,6 +317,7 @@ def benchmark(
             np.save(stamps, np.asarray(info["scans"], np.int64))
             args = ["--fast", str(bag), str(stamps), str(info["width"]), str(info["height"])]
             res = _child([*args, representation])
+            step()
             res["bag_mb"] = info["bag_mb"]
             res["bag_seconds"] = length
             res["layers"] = info["layers"]
@@ -317,6 +328,7 @@ def benchmark(
             n = len(info["scans"]) - 1
             shares = [(0, half), (half, n)]
             parts = _children([[*args, representation, str(lo), str(hi)] for lo, hi in shares])
+            step()
             parallel[label] = {
                 "events": sum(p["events"] for p in parts),
                 "seconds": max(p["seconds"] for p in parts),
@@ -324,6 +336,7 @@ def benchmark(
                 "peak_rss_mb": sum(p["peak_rss_mb"] for p in parts),
             }
         ref = _child(["--reference", str(Path(tmp) / "short.bag"), str(reference_events)])
+        step()
     short, long = results["short"], results["long"]
     par_short, par_long = parallel["short"], parallel["long"]
     if par_long["events"] != long["events"]:
