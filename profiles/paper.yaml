@@ -21,10 +21,11 @@ sequences:
 extract:
   downscale: 1                # 346x260
 
-model:                        # the reference network's dropout
+model:                        # the reference network's dropout and BatchNorm epsilon
   encoder_dropout: 0.75
   fusion_dropout: 0.75
   decoder_dropout: 0.5
+  bn_eps: 1.0e-5                # torchvision's (the reference's trunks); params.yaml: 1e-2
 
 train:
   epochs: 200

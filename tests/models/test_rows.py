@@ -187,3 +187,20 @@ def test_prediction_only_module():
     depth, events = _inputs()
     with torch.no_grad():
         torch.testing.assert_close(wrapped(depth, events), net(depth, events).prediction)
+
+
+@pytest.mark.parametrize("row", ["lidar", "output", "ours"])
+def test_every_batchnorm_takes_the_configured_epsilon(row):
+    with torch.device("meta"):
+        net = build_network(row, dataclasses.replace(ModelParams(), bn_eps=1e-2))
+        default = build_network(row, ModelParams())
+    eps = {m.eps for m in net.modules() if isinstance(m, nn.modules.batchnorm._BatchNorm)}
+    assert eps == {1e-2}
+    # the dataclass default stays torchvision's, which checkpoints saved before the key read back
+    assert {m.eps for m in default.modules() if isinstance(m, nn.BatchNorm2d)} == {1e-5}
+
+
+@pytest.mark.parametrize("eps", [0.0, -1e-3, 1.0])
+def test_batchnorm_epsilon_out_of_range_is_refused(eps):
+    with pytest.raises(ValueError, match="bn_eps"):
+        ModelParams(bn_eps=eps)

@@ -26,6 +26,9 @@ class ModelParams:
     fusion_dropout: after the fusion block (before the decoder).
     decoder_dropout: between the decoder's two linear layers.
     latent_rank: r of the paper's low-rank gated fusion block (`ours`).
+    bn_eps: epsilon of every BatchNorm layer (torchvision's default 1e-5; EfficientNet's
+      published TensorFlow reference uses 1e-3). It bounds the gain 1/sqrt(var + eps) that a
+      channel with near-zero running variance applies in eval mode.
     fpn_sensor_dropout: FPN-Fusion's sensor dropout, the probability of zeroing a sample's
       depth input while training (used by the `fpn` row only; 0 = off, the default).
     lidar_weights / event_weights: optional local torchvision state-dict files of the chosen
@@ -38,6 +41,7 @@ class ModelParams:
     fusion_dropout: float = 0.75
     decoder_dropout: float = 0.5
     latent_rank: int = 16
+    bn_eps: float = 1e-5
     fpn_sensor_dropout: float = 0.0
     lidar_weights: str | None = None
     event_weights: str | None = None
@@ -47,5 +51,7 @@ class ModelParams:
             value = getattr(self, name)
             if not 0.0 <= value < 1.0:
                 raise ValueError(f"{name} must be in [0, 1), got {value}")
+        if not 0.0 < self.bn_eps < 1.0:
+            raise ValueError(f"bn_eps must be in (0, 1), got {self.bn_eps}")
         if self.latent_rank < 1:
             raise ValueError(f"latent_rank must be at least 1, got {self.latent_rank}")

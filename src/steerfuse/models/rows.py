@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from torch import nn
+from torch.nn.modules.batchnorm import _BatchNorm
+
 from steerfuse.config.model import ModelParams
 from steerfuse.config.train import TABLE1_ROWS
 from steerfuse.errors import SteerfuseError
@@ -44,6 +47,12 @@ def _single(row: str, params: ModelParams, depth_channels: int, event_channels: 
     return SteeringNetwork(row, _decoder(params), event_encoder=encoder)
 
 
+def _set_batchnorm_eps(network: nn.Module, eps: float) -> None:
+    for m in network.modules():
+        if isinstance(m, _BatchNorm):
+            m.eps = eps
+
+
 def build_network(
     row: str,
     params: ModelParams,
@@ -62,6 +71,14 @@ def build_network(
         raise SteerfuseError(
             f"input channels must be positive (depth {depth_channels}, events {event_channels})"
         )
+    network = _build(row, params, depth_channels, event_channels)
+    _set_batchnorm_eps(network, params.bn_eps)
+    return network
+
+
+def _build(
+    row: str, params: ModelParams, depth_channels: int, event_channels: int
+) -> SteeringNetwork | OutputFusion:
     if row in ("event", "lidar"):
         return _single(row, params, depth_channels, event_channels)
     if row == "output":
