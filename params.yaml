@@ -358,6 +358,7 @@ drive:
                               # 0.97x the events, corr 0.990, 2-3x faster; 4 px 0.91x, 0.974
   completion_progress: 0.99   # a lap counts as completed at this fraction (f1tenth_benchmarks)
   openloop_duration_s: 8.0    # expert drives this long with the model watching (0 = all)
+  test_metrics_dir: metrics   # the main pipeline's metrics/RUN.json (the report's test RMSE)
   footprint:                  # the car's outline from the rear axle (f1tenth_gym's car)
     length_m: 0.58
     width_m: 0.31

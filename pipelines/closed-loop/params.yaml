@@ -9,8 +9,9 @@
 extends: ../../params.yaml
 
 paths:
-  metrics: metrics        # metrics/drive/NAME.json; the main pipeline's metrics/NAME.json
-  plots: plots            # plots/drive/NAME/{trajectory,steering}.png
+  # its own folders: the main pipeline's report depends on the whole metrics/ and plots/
+  metrics: pipelines/closed-loop/metrics  # metrics/drive/NAME.json
+  plots: pipelines/closed-loop/plots      # plots/drive/NAME/{trajectory,steering}.png
   reports: reports        # reports/closed-loop.{md,csv,png}
 
 export:

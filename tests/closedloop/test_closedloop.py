@@ -258,3 +258,17 @@ def test_the_repository_pipeline_drives_every_row_and_reports() -> None:
     assert all(
         c.startswith("steerfuse ") and "pipelines/closed-loop/params.yaml" in c for c in cmds
     )
+    # the main report depends on whole folders (metrics/, plots/): the drives must write
+    # elsewhere, or `dvc repro` of the main pipeline would run every drive first
+    main_stages = yaml.safe_load((repo / "dvc.yaml").read_text())["stages"]
+    main_dirs = {
+        d.replace("${paths.metrics}", main_params.paths.metrics).replace(
+            "${paths.plots}", main_params.paths.plots
+        )
+        for d in main_stages["report"]["deps"]
+        if not d.startswith("src/")
+    }
+    drive_out = [Path(params.paths.metrics) / "drive", Path(params.paths.plots) / "drive"]
+    for out in drive_out:
+        assert not any(out.is_relative_to(d) for d in main_dirs), (out, main_dirs)
+    assert params.drive.test_metrics_dir == main_params.paths.metrics

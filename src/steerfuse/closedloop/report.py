@@ -18,6 +18,7 @@ import numpy as np
 from steerfuse.atomic import atomic_path, write_text_atomic
 from steerfuse.closedloop.row import EXPERT
 from steerfuse.config import Params
+from steerfuse.config.train import run_name
 
 COLUMNS = [
     ("row", "row", "s"),
@@ -46,10 +47,13 @@ def _read(path: Path) -> dict[str, Any] | None:
 def closed_loop_rows(params: Params, root: str | Path = ".") -> list[dict[str, Any]]:
     root = Path(root)
     metrics = root / params.paths.metrics
+    tested = root / params.drive.test_metrics_dir
     rows = []
     for name in (EXPERT, *params.study.variants):
         rec = _read(metrics / "drive" / f"{name}.json") or {}
-        test = (_read(metrics / f"{name}.json") or {}).get("test") or {}
+        # the exported model is the first seed's run (metrics/ROW@sSEED.json)
+        test = _read(tested / f"{run_name(name, params.train.seeds[0])}.json")
+        test = ((test or _read(tested / f"{name}.json")) or {}).get("test") or {}
         rows.append(
             {"row": name, **(rec.get("aggregate") or {}), "test_rmse_deg": test.get("rmse")}
             | {"wall_s": rec.get("wall_s")}

@@ -47,7 +47,9 @@ class DriveParams:
     event frames summed over extract.downscale-pixel blocks, so up to that many pixels of
     linear interpolation between renders stays within one model pixel, at a fraction of the
     rendering work. openloop_duration_s: how long the expert drives with the model watching
-    (open-loop RMSE on the same starts); 0 = the whole expert drive.
+    (open-loop RMSE on the same starts); 0 = the whole expert drive. test_metrics_dir: the
+    main pipeline's metrics folder (the closed-loop study writes its own elsewhere, so that the
+    main report, which depends on that folder, does not depend on the drives).
     """
 
     starts: tuple[DriveStart, ...] = (
@@ -63,6 +65,8 @@ class DriveParams:
     render_px: float = 2.0
     completion_progress: float = 0.99  # a lap counts as completed at this fraction
     openloop_duration_s: float = 8.0
+    # where the main pipeline's evaluate wrote metrics/RUN.json: the report's open-loop test RMSE
+    test_metrics_dir: str = "metrics"
     footprint: Footprint = field(default_factory=Footprint)
 
     def __post_init__(self) -> None:
