@@ -126,14 +126,15 @@ def test_bad_model_settings(tmp_path, yaml, message):
 
 def test_repository_params_are_the_defaults():
     """The dataclass defaults are the reference network (= the paper profile); the CPU
-    default params.yaml departs from it in the dropout rates only (documented there)."""
+    default params.yaml departs from it in the dropout rates and the BatchNorm epsilon only
+    (documented there)."""
     from dataclasses import replace
     from pathlib import Path
 
     repo = Path(__file__).resolve().parents[2]
     assert load_params(repo / "profiles" / "paper.yaml").model == ModelParams()
     no_dropout = replace(
-        ModelParams(), encoder_dropout=0.0, fusion_dropout=0.0, decoder_dropout=0.0
+        ModelParams(), encoder_dropout=0.0, fusion_dropout=0.0, decoder_dropout=0.0, bn_eps=1e-2
     )
     assert load_params(repo / "params.yaml").model == no_dropout
 
