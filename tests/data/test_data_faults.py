@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import subprocess
+import time
 from pathlib import Path
 
 import pytest
@@ -53,6 +54,21 @@ def _dataset_bytes(folder: Path) -> dict[str, bytes]:
     return out
 
 
+def _processes_of(out: str) -> list[int]:
+    """Live processes whose command line names `out` (Linux /proc)."""
+    found = []
+    for proc in Path("/proc").iterdir():
+        if not proc.name.isdigit():
+            continue
+        try:
+            cmd = (proc / "cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if b"simulate" in cmd and Path(out).name.encode() in cmd:
+            found.append(int(proc.name))
+    return found
+
+
 def test_simulate_killed_then_rerun_is_identical(work: Path) -> None:
     out = work / "killed.bag"
     landed = kill_midway(
@@ -64,6 +80,11 @@ def test_simulate_killed_then_rerun_is_identical(work: Path) -> None:
     )
     assert landed
     assert not out.exists() and temporaries(work, out.name)  # the temporary is hidden
+    # the render worker the killed simulator forked ends with it (EOF on its pipe)
+    left = time.monotonic() + 10
+    while _processes_of(str(out)) and time.monotonic() < left:
+        time.sleep(0.1)
+    assert _processes_of(str(out)) == []
     done = steerfuse(["simulate", "--params", "params.yaml", "--out", out.name, *SIM], work)
     assert done.returncode == 0, done.stderr
     assert out.read_bytes() == (work / "ref.bag").read_bytes()

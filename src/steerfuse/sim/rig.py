@@ -163,9 +163,15 @@ def _runs(ks: list[int]) -> list[tuple[int, int]]:
     return runs
 
 
-def _serve(conn, rig: CameraRig) -> None:
+def _serve(conn, rig: CameraRig, parent_end) -> None:
+    # the fork copied the parent's end of the pipe too: closed here, a parent that dies
+    # (kill -9) ends this worker with EOFError instead of leaving it waiting for ever
+    parent_end.close()
     while True:
-        msg = conn.recv()
+        try:
+            msg = conn.recv()
+        except EOFError:
+            return
         if msg is None:
             return
         conn.send(rig.run(*msg))
@@ -177,7 +183,7 @@ class RemoteRig:
     def __init__(self, rig: CameraRig) -> None:
         ctx = mp.get_context("fork")
         self._conn, child = ctx.Pipe()
-        self._proc = ctx.Process(target=_serve, args=(child, rig), daemon=True)
+        self._proc = ctx.Process(target=_serve, args=(child, rig, self._conn), daemon=True)
         # A forked child inherits OpenCV's thread pool without its threads: once the parent
         # has run a parallel cv2 call (a second Simulator in one process, as `steerfuse drive`
         # makes), the child's first warpPerspective waits forever for them. Fork while the
