@@ -7,6 +7,7 @@ import numpy as np
 from steerfuse.config import Params
 from steerfuse.errors import SteerfuseError
 from steerfuse.preprocess.geometry import camera_matrix, lidar_to_optical
+from steerfuse.runtime.replay import model_sensor_facts
 from steerfuse.runtime.runner import SteeringRunner
 from steerfuse.sim.lidar import Lidar
 
@@ -32,20 +33,7 @@ def simulator_facts(params: Params) -> dict[str, object]:
 
 
 def model_facts(runner: SteeringRunner) -> dict[str, object]:
-    pre = runner.preprocessing
-    r, s, c = pre.resolution, pre.scan, pre.camera
-    return {
-        "sensor size": [r["sensor_width"], r["sensor_height"]],
-        "scan beams": s["beams"],
-        "scan angle_min": s["angle_min"],
-        "scan angle_increment": s["angle_increment"],
-        "scan range_min": s["range_min"],
-        "scan range_max": s["range_max"],
-        "camera K": c["K"],
-        "camera D": c["D"],
-        "camera R_lidar_to_optical": c["R_lidar_to_optical"],
-        "camera t_lidar_to_optical": c["t_lidar_to_optical"],
-    }
+    return model_sensor_facts(runner.preprocessing)
 
 
 def _close(a: object, b: object) -> bool:

@@ -54,17 +54,29 @@ def _bag_facts(plan: BagPlan, view: str) -> dict[str, Any]:
     return facts
 
 
-def _model_facts(pre: Preprocessing, keys: set[str]) -> dict[str, Any]:
+def model_sensor_facts(pre: Preprocessing) -> dict[str, Any]:
+    """The sensors a model was trained for, as its metadata records them: what a bag, the
+    simulator or the live topics are checked against."""
     r, s, c = pre.resolution, pre.scan, pre.camera
-    facts = {
+    return {
         "sensor size": [r["sensor_width"], r["sensor_height"]],
         "scan beams": s["beams"],
         "scan angle_min": s["angle_min"],
         "scan angle_increment": s["angle_increment"],
         "scan range_min": s["range_min"],
         "scan range_max": s["range_max"],
-        "camera_info K": c["K"],
-        "camera_info D": c["D"],
+        "camera K": c["K"],
+        "camera D": c["D"],
+        "camera R_lidar_to_optical": c["R_lidar_to_optical"],
+        "camera t_lidar_to_optical": c["t_lidar_to_optical"],
+    }
+
+
+def _model_facts(pre: Preprocessing, keys: set[str]) -> dict[str, Any]:
+    # a bag's calibration comes from its CameraInfo: the model's K and D under those names
+    facts = {
+        k.replace("camera ", "camera_info ", 1) if k in ("camera K", "camera D") else k: v
+        for k, v in model_sensor_facts(pre).items()
     }
     return {k: v for k, v in facts.items() if k in keys}
 
