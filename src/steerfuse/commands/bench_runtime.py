@@ -69,41 +69,6 @@ def _torch_eager(runner, res: dict, args, params, warmup: int, reps: int) -> Non
     res["ort_vs_torch_eager"] = res["fps"] / res["torch_eager_fps"]
 
 
-def _mlflow(params, runner, res: dict, out, root: str) -> None:
-    from steerfuse.runtime.metadata import KEY_MLFLOW_RUN
-
-    try:
-        import mlflow  # noqa: F401
-    except ImportError:
-        res["mlflow_note"] = "mlflow is not installed: figures not logged"
-        return
-    from steerfuse import tracking
-
-    metrics = {
-        f"bench.{k}": float(res[k])
-        for k in (
-            "fps",
-            "latency_ms_p50",
-            "latency_ms_p99",
-            "end_to_end_fps",
-            "runner_overhead_ratio",
-            "torch_eager_fps",
-            "ort_vs_torch_eager",
-        )
-        if res.get(k) is not None
-    }
-    metrics["bench.pass"] = float(res["pass"])
-    run_id = runner.metadata.get(KEY_MLFLOW_RUN)
-    with tracking.open_run(
-        params, runner.variant, stage="benchmark", run_id=run_id, root=root
-    ) as run:
-        if run is not None:
-            run.log_metrics(metrics)
-            if out is not None:
-                run.log_artifact(out, "bench")
-            res["mlflow_run_id"] = run.run_id
-
-
 def run(args: argparse.Namespace) -> int:
     import json
     import sys
@@ -151,7 +116,11 @@ def run(args: argparse.Namespace) -> int:
         except OSError as exc:
             raise SteerfuseError(f"cannot write ({exc.strerror})", file=str(out)) from None
     if not args.no_mlflow and params.tracking.enabled:
-        _mlflow(params, runner, res, out, args.root)
+        from steerfuse.runtime.metadata import KEY_MLFLOW_RUN
+        from steerfuse.tracking.bench import log_bench
+
+        run_id = runner.metadata.get(KEY_MLFLOW_RUN)
+        log_bench(params, runner.variant, run_id, res, out, args.root)
         if out is not None:
             write_text_atomic(out, json.dumps(res, indent=2) + "\n")
     progress.update()

@@ -28,7 +28,8 @@ def run(args: argparse.Namespace) -> int:
         raise SteerfuseError(f"--steps must be at least 1, got {args.steps}")
     from steerfuse.progress import Progress
     from steerfuse.training.bench import bench
-    from steerfuse.training.fit import apply_compute, check_variant
+    from steerfuse.training.compute import apply_compute
+    from steerfuse.training.state import check_variant
 
     variants = args.variants or list(params.train.variants)
     for v in variants:

@@ -17,10 +17,8 @@ from __future__ import annotations
 
 import contextlib
 import json
-import os
-import tempfile
 import time
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -161,59 +159,32 @@ def _maybe(path: Path | None):
             yield tmp
 
 
-@contextlib.contextmanager
-def _named_copies(files: dict[str, Path]):
-    """Hard links (or copies) of temporary outputs under their final names, for MLflow."""
-    import shutil
+@dataclass(frozen=True)
+class _Source:
+    """What an export reads: the trained run, its dataset and the parity pairs."""
 
-    with tempfile.TemporaryDirectory(prefix="steerfuse-export-") as tmp:
-        out = {}
-        for name, path in files.items():
-            dest = Path(tmp) / name
-            try:
-                os.link(path, dest)
-            except OSError:
-                shutil.copyfile(path, dest)
-            out[name] = dest
-        yield out
+    trained: Any
+    data: Any
+    pre: Any
+    notes: list[str]
+    depth: np.ndarray
+    events: np.ndarray
+    used: list[str]
 
 
-def export_variant(
-    params: Params,
-    variant: str,
-    *,
-    root: str | Path = ".",
-    force: bool = False,
-    quantize: bool | None = None,
-    model: str | None = None,
-) -> dict[str, Any]:
-    """Export the trained `variant` (see the module doc); returns the report (`NAME.json`).
-
-    `model` names the trained run's folder in `models/` (e.g. `ours@s0`, the first seed's run
-    the pipeline deploys); default the variant. The exports keep the variant's name.
-    """
-    import torch
-
-    from steerfuse.data import open_dataset
-    from steerfuse.data.dataset import read_manifest
-    from steerfuse.models import prediction_only
-    from steerfuse.training.checkpoint import load_trained
-    from steerfuse.training.data import evenly_spaced
-    from steerfuse.training.fit import check_variant, dataset_info
-    from steerfuse.training.state import MODEL_FILE, file_sha256, model_dir
-
-    check_variant(variant)
-    root = Path(root)
-    ex = params.export
-    quantize = ex.quantization.enabled if quantize is None else quantize
-    paths = export_paths(params, variant, root)
-    wanted = [paths["onnx"], paths["report"]] + ([paths["int8"]] if quantize else [])
+def _refuse_existing(wanted: list[Path], force: bool) -> None:
     if not force:
         for p in wanted:
             if p.exists():
                 raise SteerfuseError("output exists (use --force to replace it)", file=str(p))
 
-    started = time.perf_counter()
+
+def _load_source(params: Params, variant: str, model: str | None, root: Path) -> _Source:
+    """The checkpoint, its (unchanged) dataset, the preprocessing and real parity pairs."""
+    from steerfuse.data.dataset import read_manifest
+    from steerfuse.training.checkpoint import load_trained
+    from steerfuse.training.state import dataset_info, model_dir
+
     trained = load_trained(model_dir(params, model or variant, root))
     if trained.module.variant != variant:
         raise SteerfuseError(
@@ -223,9 +194,8 @@ def export_variant(
     data = dataset_info(params, root)
     _check_dataset(trained, data)
     manifest = read_manifest(data.path)
-    stats = trained.stats
     try:
-        pre = preprocessing_from_manifest(manifest, stats)
+        pre = preprocessing_from_manifest(manifest, trained.stats)
         notes = calibration_notes(manifest, pre)
     except (KeyError, TypeError, IndexError) as exc:
         raise SteerfuseError(
@@ -233,8 +203,15 @@ def export_variant(
             file=str(data.path / "manifest.json"),
         ) from None
     pre.validate(str(data.path / "manifest.json"))
-    depth, events, used = parity_pairs(data.path, stats, ex.parity_pairs)
-    trained_input = trained.summary.get("input") or {}
+    depth, events, used = parity_pairs(data.path, trained.stats, params.export.parity_pairs)
+    _check_shapes(trained.summary.get("input") or {}, depth, events, pre, data.path)
+    return _Source(trained, data, pre, notes, depth, events, used)
+
+
+def _check_shapes(
+    trained_input: dict[str, Any], depth: np.ndarray, events: np.ndarray, pre: Any, where: Path
+) -> None:
+    """The dataset's pairs, the training's inputs and the preprocessing agree on shapes."""
     for name, shape, want in (
         ("depth", depth.shape[1:], pre.depth_shape),
         ("events", events.shape[1:], pre.events_shape),
@@ -245,11 +222,13 @@ def export_variant(
             raise SteerfuseError(
                 f"{name} input {tuple(shape)} (trained on {trained_input.get(name)}) does not "
                 f"match the dataset's preprocessing {want}",
-                file=str(data.path),
+                file=str(where),
             )
-    if params.train.compute.threads:
-        torch.set_num_threads(params.train.compute.threads)
-    net = prediction_only(trained.module.network).eval()
+
+
+def _references(net: Any) -> tuple[Any, Any]:
+    """PyTorch's float32 prediction and the float64 one (how far float32 is from exact)."""
+    import torch
 
     def reference(d: np.ndarray, e: np.ndarray) -> np.ndarray:
         with torch.inference_mode():
@@ -268,111 +247,178 @@ def export_variant(
         finally:
             net.float()
 
-    # example batch of two real pairs (batch 1 would let the exporter fix the batch size)
-    pick = [0, 1] if len(depth) > 1 else [0, 0]
-    ex_d, ex_e = torch.from_numpy(depth[pick]), torch.from_numpy(events[pick])
+    return reference, exact
+
+
+def _metadata(variant: str, src: _Source, opset: int, root: Path) -> dict[str, str]:
+    """The ONNX file's metadata: preprocessing, model, code, data and checkpoint."""
+    from steerfuse.training.state import MODEL_FILE, file_sha256
+
+    trained, pre = src.trained, src.pre
     commit, dirty = tracking.git_state(root)
     ckpt = trained.path / MODEL_FILE
-    model_record = {
+    return build_metadata(
+        variant=variant,
+        pre=pre,
+        opset=opset,
+        model={
+            "variant": variant,
+            "model_params": asdict(trained.module.model_params),
+            "depth_channels": int(pre.depth_shape[0]),
+            "event_channels": int(pre.events_shape[0]),
+        },
+        git_commit=commit,
+        git_dirty=dirty,
+        mlflow_run_id=trained.summary.get("mlflow_run_id"),
+        dataset_sha256=src.data.manifest_sha256,
+        checkpoint=ckpt.relative_to(root) if ckpt.is_relative_to(root) else ckpt,
+        checkpoint_sha256=file_sha256(ckpt),
+    )
+
+
+def _write_onnx(
+    net: Any, src: _Source, ex: Any, metadata: dict[str, str], tmp_onnx: Path, variant: str
+) -> tuple[SteeringRunner, dict[str, Any]]:
+    """Export, check, load in the car's runner and compare with PyTorch; the report so far."""
+    import torch
+
+    reference, exact = _references(net)
+    # example batch of two real pairs (batch 1 would let the exporter fix the batch size)
+    pick = [0, 1] if len(src.depth) > 1 else [0, 0]
+    ex_d, ex_e = torch.from_numpy(src.depth[pick]), torch.from_numpy(src.events[pick])
+    t0 = time.perf_counter()
+    weights = export_onnx(
+        net, ex_d, ex_e, tmp_onnx, opset=ex.opset, metadata=metadata, name=variant
+    )
+    export_s = time.perf_counter() - t0
+    check_onnx(tmp_onnx)
+    runner = SteeringRunner(tmp_onnx)
+    result = parity(
+        reference,
+        runner.infer,
+        src.depth,
+        src.events,
+        tolerance_deg=ex.parity_tolerance_deg,
+        exact=exact,
+        rounding_factor=ex.parity_rounding_factor,
+    )
+    result["pairs_from"] = src.used
+    return runner, {
         "variant": variant,
-        "model_params": asdict(trained.module.model_params),
-        "depth_channels": int(pre.depth_shape[0]),
-        "event_channels": int(pre.events_shape[0]),
+        "size_bytes": tmp_onnx.stat().st_size,
+        "weight_bytes": weights,
+        "external_data": False,
+        "opset": ex.opset,
+        "dynamic_batch": True,
+        "checker": "passed",
+        "parity": result,
+        "export_seconds": round(export_s, 3),
+        "metadata": {k: v for k, v in metadata.items() if len(v) < 200},
+        "notes": src.notes,
     }
-    run_id = trained.summary.get("mlflow_run_id")
+
+
+def _write_int8(
+    params: Params,
+    src: _Source,
+    runner: SteeringRunner,
+    tmp_onnx: Path,
+    tmp_int8: Path,
+    metadata: dict[str, str],
+) -> dict[str, Any]:
+    """INT8 static quantization calibrated on training pairs, and its test accuracy change."""
+    from steerfuse.data import open_dataset
+    from steerfuse.training.data import evenly_spaced
+
+    ex, stats, path = params.export, src.trained.stats, src.data.path
+    train = open_dataset(path, "train")
+    calib_idx = evenly_spaced(len(train), ex.quantization.calibration_pairs)
+    calibration = (normalise_pair(train[i]["depth"], train[i]["events"], stats) for i in calib_idx)
+    settings = quantize_int8(tmp_onnx, tmp_int8, calibration, ex.quantization, metadata)
+    accuracy = int8_accuracy(
+        runner, SteeringRunner(tmp_int8), path, stats, params.train.eval_batch_size
+    )
+    return {**settings, **accuracy}
+
+
+def _export_metrics(report: dict[str, Any]) -> dict[str, float]:
+    """The figures the row's MLflow run gets from an export."""
+    result = report["parity"]
+    metrics = {
+        "export.parity_max_abs_diff_deg": result["max_abs_diff_deg"],
+        "export.parity_allowed_deg": result["allowed_deg"],
+        "export.size_bytes": report["size_bytes"],
+    }
+    for key, value in (report.get("int8", {}).get("change") or {}).items():
+        if value is not None:
+            metrics[f"int8.test_{key}_change"] = value
+    return metrics
+
+
+def export_variant(
+    params: Params,
+    variant: str,
+    *,
+    root: str | Path = ".",
+    force: bool = False,
+    quantize: bool | None = None,
+    model: str | None = None,
+) -> dict[str, Any]:
+    """Export the trained `variant` (see the module doc); returns the report (`NAME.json`).
+
+    `model` names the trained run's folder in `models/` (e.g. `ours@s0`, the first seed's run
+    the pipeline deploys); default the variant. The exports keep the variant's name.
+    """
+    import torch
+
+    from steerfuse.models import prediction_only
+    from steerfuse.training.state import check_variant
+
+    check_variant(variant)
+    root = Path(root)
+    ex = params.export
+    quantize = ex.quantization.enabled if quantize is None else quantize
+    paths = export_paths(params, variant, root)
+    _refuse_existing(
+        [paths["onnx"], paths["report"]] + ([paths["int8"]] if quantize else []), force
+    )
+    started = time.perf_counter()
+    src = _load_source(params, variant, model, root)
+    if params.train.compute.threads:
+        torch.set_num_threads(params.train.compute.threads)
+    net = prediction_only(src.trained.module.network).eval()
     with (
         atomic_path(paths["onnx"]) as tmp_onnx,
         atomic_path(paths["report"]) as tmp_report,
         _maybe(paths["int8"] if quantize else None) as tmp_int8,
     ):
-        metadata = build_metadata(
-            variant=variant,
-            pre=pre,
-            opset=ex.opset,
-            model=model_record,
-            git_commit=commit,
-            git_dirty=dirty,
-            mlflow_run_id=run_id,
-            dataset_sha256=data.manifest_sha256,
-            checkpoint=ckpt.relative_to(root) if ckpt.is_relative_to(root) else ckpt,
-            checkpoint_sha256=file_sha256(ckpt),
-        )
-        t0 = time.perf_counter()
-        weights = export_onnx(
-            net, ex_d, ex_e, tmp_onnx, opset=ex.opset, metadata=metadata, name=variant
-        )
-        export_s = time.perf_counter() - t0
-        check_onnx(tmp_onnx)
-        runner = SteeringRunner(tmp_onnx)
-        result = parity(
-            reference,
-            runner.infer,
-            depth,
-            events,
-            tolerance_deg=ex.parity_tolerance_deg,
-            exact=exact,
-            rounding_factor=ex.parity_rounding_factor,
-        )
-        result["pairs_from"] = used
-        report: dict[str, Any] = {
-            "variant": variant,
-            "onnx": str(paths["onnx"]),
-            "size_bytes": tmp_onnx.stat().st_size,
-            "weight_bytes": weights,
-            "external_data": False,
-            "opset": ex.opset,
-            "dynamic_batch": True,
-            "checker": "passed",
-            "parity": result,
-            "export_seconds": round(export_s, 3),
-            "metadata": {k: v for k, v in metadata.items() if len(v) < 200},
-            "notes": notes,
-        }
-        if quantize:
-            assert tmp_int8 is not None
-            train = open_dataset(data.path, "train")
-            calib_idx = evenly_spaced(len(train), ex.quantization.calibration_pairs)
-            calibration = (
-                normalise_pair(train[i]["depth"], train[i]["events"], stats) for i in calib_idx
-            )
-            settings = quantize_int8(tmp_onnx, tmp_int8, calibration, ex.quantization, metadata)
-            accuracy = int8_accuracy(
-                runner, SteeringRunner(tmp_int8), data.path, stats, params.train.eval_batch_size
-            )
-            report["int8"] = {"onnx": str(paths["int8"]), **settings, **accuracy}
+        metadata = _metadata(variant, src, ex.opset, root)
+        runner, body = _write_onnx(net, src, ex, metadata, tmp_onnx, variant)
+        report: dict[str, Any] = {"variant": variant, "onnx": str(paths["onnx"]), **body}
+        if tmp_int8 is not None:
+            int8 = _write_int8(params, src, runner, tmp_onnx, tmp_int8, metadata)
+            report["int8"] = {"onnx": str(paths["int8"]), **int8}
         report["seconds"] = round(time.perf_counter() - started, 3)
         tmp_report.write_text(json.dumps(report, indent=2) + "\n")
         if params.tracking.enabled:
-            from steerfuse.export.registry import log_export
+            from steerfuse.tracking.models import log_export_run
 
             files = {paths["onnx"].name: tmp_onnx, paths["report"].name: tmp_report}
             if tmp_int8 is not None:
                 files[paths["int8"].name] = tmp_int8
-            metrics = {
-                "export.parity_max_abs_diff_deg": result["max_abs_diff_deg"],
-                "export.parity_allowed_deg": result["allowed_deg"],
-                "export.size_bytes": report["size_bytes"],
-            }
-            for key, value in (report.get("int8", {}).get("change") or {}).items():
-                if value is not None:
-                    metrics[f"int8.test_{key}_change"] = value
-            # the row's run (opened only now: a failed export leaves the training run alone)
-            with (
-                tracking.open_run(params, variant, stage="export", run_id=run_id, root=root) as run,
-                _named_copies(files) as named,
-            ):
-                report["mlflow"] = log_export(
-                    run,
-                    variant=variant,
-                    experiment=params.tracking.experiment,
-                    onnx_path=named[paths["onnx"].name],
-                    report_path=named[paths["report"].name],
-                    metrics=metrics,
-                    int8_path=named.get(paths["int8"].name),
-                    register=ex.register,
-                    alias=ex.alias,
-                    example={INPUT_DEPTH: depth[:1], INPUT_EVENTS: events[:1]},
-                    prediction=reference(depth[:1], events[:1]),
-                )
+            reference, _ = _references(net)
+            report["mlflow"] = log_export_run(
+                params,
+                variant,
+                run_id=src.trained.summary.get("mlflow_run_id"),
+                files=files,
+                onnx=paths["onnx"].name,
+                report=paths["report"].name,
+                int8=paths["int8"].name if tmp_int8 is not None else None,
+                metrics=_export_metrics(report),
+                example={INPUT_DEPTH: src.depth[:1], INPUT_EVENTS: src.events[:1]},
+                prediction=reference(src.depth[:1], src.events[:1]),
+                root=root,
+            )
             tmp_report.write_text(json.dumps(report, indent=2) + "\n")
     return report

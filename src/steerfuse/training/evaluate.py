@@ -18,12 +18,12 @@ from steerfuse.config import Params
 from steerfuse.errors import SteerfuseError
 from steerfuse.training.checkpoint import load_trained
 from steerfuse.training.clip import CLIP_MP4, write_test_clip
+from steerfuse.training.compute import apply_compute
 from steerfuse.training.data import PairsDataModule, open_split
-from steerfuse.training.fit import apply_compute, check_variant, dataset_info
 from steerfuse.training.metrics import METRIC_NAMES, steering_metrics
 from steerfuse.training.plots import plot_predictions
 from steerfuse.training.progress import quiet_warnings, use_bar
-from steerfuse.training.state import model_dir
+from steerfuse.training.state import check_variant, dataset_info, model_dir
 
 SPLITS = ("val", "test")
 PREDICTIONS_CSV = "test_predictions.csv"

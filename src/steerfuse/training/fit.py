@@ -21,9 +21,9 @@ from lightning.pytorch.plugins.io import TorchCheckpointIO
 from steerfuse import tracking
 from steerfuse.atomic import atomic_path, write_text_atomic
 from steerfuse.config import Params
-from steerfuse.config.train import ComputeParams
 from steerfuse.errors import SteerfuseError
 from steerfuse.preprocess.normalise import NormStats
+from steerfuse.training.compute import apply_compute
 from steerfuse.training.data import PairsDataModule, dataset_stats, open_split
 from steerfuse.training.module import SteeringModule
 from steerfuse.training.progress import EpochHistory, progress_callbacks, quiet_warnings
@@ -32,44 +32,13 @@ from steerfuse.training.state import (
     NORMALISATION_FILE,
     SUMMARY_FILE,
     ResumeState,
-    file_sha256,
+    check_variant,
+    dataset_info,
     fingerprint,
     model_dir,
 )
 
-MANIFEST = "manifest.json"
 _DETERMINISTIC = {"on": True, "warn": "warn", "off": False}
-
-
-@dataclass(frozen=True)
-class DatasetInfo:
-    path: Path
-    manifest_sha256: str
-
-
-def dataset_info(params: Params, root: str | Path = ".") -> DatasetInfo:
-    path = Path(root) / params.paths.dataset
-    manifest = path / MANIFEST
-    if not manifest.is_file():
-        raise SteerfuseError(
-            "no extracted dataset here (no manifest.json; run `steerfuse extract` first)",
-            file=str(path),
-        )
-    return DatasetInfo(path, file_sha256(manifest))
-
-
-def check_variant(variant: str) -> None:
-    from steerfuse.models import VARIANTS
-
-    if variant not in VARIANTS:
-        raise SteerfuseError(f"unknown variant {variant!r} (known: {', '.join(VARIANTS)})")
-
-
-def apply_compute(compute: ComputeParams) -> None:
-    """Process-wide CPU settings: intra-op threads, subnormal flushing."""
-    if compute.threads:
-        torch.set_num_threads(compute.threads)
-    torch.set_flush_denormal(compute.flush_denormal)
 
 
 def env_rank(devices: int) -> int:

@@ -7,6 +7,8 @@
   an interrupted stage): `last.ckpt` after every epoch, the best weights so far, the MLflow
   run id, and a fingerprint of everything that defines the run. Work in progress is resumed
   only when the fingerprint matches; otherwise it is discarded and training starts afresh.
+- `dataset_info`, `check_variant`: the dataset and the row that train, evaluate and export
+  take, checked the same way by all three.
 """
 
 from __future__ import annotations
@@ -14,12 +16,13 @@ from __future__ import annotations
 import hashlib
 import json
 import shutil
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 from steerfuse.atomic import write_text_atomic
 from steerfuse.config import Params
+from steerfuse.errors import SteerfuseError
 
 MODEL_FILE = "model.ckpt"
 NORMALISATION_FILE = "normalisation.json"
@@ -27,6 +30,7 @@ SUMMARY_FILE = "train.json"
 RESUME_DIR = ".resume"
 LAST = "last.ckpt"
 BEST = "best.ckpt"
+MANIFEST = "manifest.json"
 
 
 def file_sha256(path: str | Path) -> str:
@@ -50,6 +54,32 @@ def fingerprint(params: Params, variant: str, dataset_hash: str) -> str:
         default=str,
     )
     return hashlib.sha256(blob.encode()).hexdigest()
+
+
+@dataclass(frozen=True)
+class DatasetInfo:
+    path: Path
+    manifest_sha256: str
+
+
+def dataset_info(params: Params, root: str | Path = ".") -> DatasetInfo:
+    """The extracted dataset train, evaluate and export read, and its manifest's hash."""
+    path = Path(root) / params.paths.dataset
+    manifest = path / MANIFEST
+    if not manifest.is_file():
+        raise SteerfuseError(
+            "no extracted dataset here (no manifest.json; run `steerfuse extract` first)",
+            file=str(path),
+        )
+    return DatasetInfo(path, file_sha256(manifest))
+
+
+def check_variant(variant: str) -> None:
+    """Refuse an unknown row before anything heavy is loaded (the models import torch)."""
+    from steerfuse.models import VARIANTS
+
+    if variant not in VARIANTS:
+        raise SteerfuseError(f"unknown variant {variant!r} (known: {', '.join(VARIANTS)})")
 
 
 def model_dir(params: Params, variant: str, root: str | Path = ".") -> Path:

@@ -1,6 +1,6 @@
 """MLflow for exports: the ONNX model into the row's run, registered with an alias.
 
-Runs are opened by `steerfuse.tracking` (the one place); the ONNX flavour's `log_model`
+Runs are opened by `steerfuse.tracking.runs`; the ONNX flavour's `log_model`
 needs MLflow's fluent API, so the tracked run is made the active one for that call only.
 """
 
@@ -8,12 +8,15 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
+import tempfile
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
+from steerfuse.config import Params
 from steerfuse.errors import SteerfuseError
-from steerfuse.tracking import URI_ENV
+from steerfuse.tracking.runs import URI_ENV, open_run
 
 # what the logged model needs to be served (skips MLflow's slow requirement inference)
 PIP_REQUIREMENTS = ["onnx", "onnxruntime", "numpy"]
@@ -28,7 +31,7 @@ def active_run(uri: str, run_id: str) -> Iterator[None]:
     """Make `run_id` MLflow's active run at `uri` for the duration; restores the URI after.
 
     `mlflow.set_tracking_uri` also sets `MLFLOW_TRACKING_URI` in the environment, which
-    `steerfuse.tracking` reads first: it is put back as it was, or later runs in this
+    `steerfuse.tracking.runs` reads first: it is put back as it was, or later runs in this
     process would go to MLflow's default store in the current folder.
     """
     import mlflow
@@ -96,3 +99,56 @@ def log_export(
         return out
     except MlflowException as exc:
         raise SteerfuseError(f"MLflow ({run.uri}): {str(exc).splitlines()[0]}") from None
+
+
+@contextlib.contextmanager
+def named_copies(files: Mapping[str, Path]) -> Iterator[dict[str, Path]]:
+    """Hard links (or copies) of temporary outputs under their final names, for MLflow."""
+    with tempfile.TemporaryDirectory(prefix="steerfuse-export-") as tmp:
+        out = {}
+        for name, path in files.items():
+            dest = Path(tmp) / name
+            try:
+                os.link(path, dest)
+            except OSError:
+                shutil.copyfile(path, dest)
+            out[name] = dest
+        yield out
+
+
+def log_export_run(
+    params: Params,
+    variant: str,
+    *,
+    run_id: str | None,
+    files: Mapping[str, Path],
+    onnx: str,
+    report: str,
+    int8: str | None,
+    metrics: Mapping[str, float],
+    example: Mapping[str, Any],
+    prediction: Any,
+    root: str | Path,
+) -> dict[str, Any]:
+    """Log an export (`files`: final name -> temporary path) to the row's run `run_id`.
+
+    The run is opened only now: a failed export leaves the training run alone.
+    """
+    ex = params.export
+    with (
+        open_run(params, variant, stage="export", run_id=run_id, root=root) as run,
+        named_copies(files) as named,
+    ):
+        return log_export(
+            run,
+            variant=variant,
+            experiment=params.tracking.experiment,
+            onnx_path=named[onnx],
+            report_path=named[report],
+            metrics=metrics,
+            int8_path=named[int8] if int8 is not None else None,
+            register=ex.register,
+            alias=ex.alias,
+            example=example,
+            prediction=prediction,
+        )
