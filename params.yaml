@@ -330,7 +330,7 @@ train:
   progress: auto              # auto | bar | lines (one line per epoch; auto = bar on a TTY)
   deterministic: warn         # on | warn | off
 
-report:                       # Table I's error bars (steerfuse/report_stats.py)
+report:                       # Table I's error bars (steerfuse/reports/stats.py)
   reference: ours             # each row's test-RMSE difference to this row ...
   bootstrap_resamples: 2000   # ... with a paired bootstrap over the test pairs
   bootstrap_seed: 0

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from steerfuse.report_stats import mean_std, paired_bootstrap
+from steerfuse.reports.stats import mean_std, paired_bootstrap
 
 
 def _slow_bootstrap(a, b, resamples, seed, confidence):

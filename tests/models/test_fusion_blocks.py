@@ -14,7 +14,7 @@ from steerfuse.models.fusion import build_block
 from steerfuse.models.fusion.drfuser import LocalSelfAttention
 from steerfuse.models.fusion.ramnet import ConvGRU, centre_tap_inference
 from steerfuse.models.fusion.safusion import DeformableAlign, cost_volume
-from steerfuse.models.reference import BLOCK_PARAMS
+from steerfuse.reports.paper import BLOCK_PARAMS
 
 C = 1280
 SMALL = 32  # divisible by every block's heads (4, 8) and reductions (16)

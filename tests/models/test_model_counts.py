@@ -9,7 +9,7 @@ from torch import nn
 from steerfuse.config import ModelParams
 from steerfuse.models import ROWS, count, count_flops, count_parameters
 from steerfuse.models.fusion import build_block
-from steerfuse.models.reference import TABLE_I
+from steerfuse.reports.paper import TABLE_I
 
 
 @pytest.fixture(scope="module")

@@ -7,7 +7,7 @@ import json
 from steerfuse.cli import main
 from steerfuse.config import ModelParams
 from steerfuse.models import ROWS, count
-from steerfuse.models.reference import TABLE_I
+from steerfuse.reports.paper import TABLE_I
 
 
 def test_json_lists_every_row(capsys):

@@ -12,7 +12,7 @@ from mlflow import MlflowClient
 from steerfuse.cli import main
 from steerfuse.config import load_params
 from steerfuse.errors import SteerfuseError
-from steerfuse.report_stats import paired_bootstrap
+from steerfuse.reports.stats import paired_bootstrap
 
 SEEDS = """
 train:

@@ -103,7 +103,7 @@ def test_latent_report_beside_the_paper(latent) -> None:
 
 
 def test_component_runs_map_to_table_iii(tmp_path) -> None:
-    from steerfuse.report_studies import paper_ablation_rmse
+    from steerfuse.reports.studies import paper_ablation_rmse
 
     (tmp_path / "p.yaml").write_text(
         yaml.safe_dump(
@@ -310,7 +310,7 @@ def test_robustness_without_a_trained_row_is_one_clear_error(mini, tmp_path, cap
 
 
 def test_robustness_chart_goes_log_when_a_row_diverges(tmp_path) -> None:
-    from steerfuse.report_studies import chart_log_scale, robustness_chart
+    from steerfuse.reports.studies import chart_log_scale, robustness_chart
 
     def result(*rmse):
         kinds = [("none", None, 0.0), ("rotation", "yaw", 5.0)]

@@ -4,14 +4,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 from matplotlib.collections import LineCollection
 
 from steerfuse.atomic import atomic_path
 from steerfuse.closedloop.loop import DriveLog
+from steerfuse.plotting import pyplot
+
+plt = pyplot()
 
 
 def _grid(n: int, size: tuple[float, float]):

@@ -129,10 +129,9 @@ def write_closed_loop_report(params: Params, root: str | Path = ".") -> list[Pat
 
 
 def _plot(rows: list[dict[str, Any]], path: Path) -> None:
-    import matplotlib
+    from steerfuse.plotting import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot(path)
 
     names = [r["row"] for r in rows]
     fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4))

@@ -37,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
     )
 
     from steerfuse.models import COUNTER, ROWS, count
-    from steerfuse.models.reference import TABLE_I
+    from steerfuse.reports.paper import TABLE_I
 
     counts = [count(row, params.model, height=args.height, width=args.width) for row in ROWS]
     if args.json:

@@ -18,7 +18,7 @@ def run(args: argparse.Namespace) -> int:
 
     params = load_params(args.params)
     if params.study.kind == "table1":
-        from steerfuse.report import write_table1
+        from steerfuse.reports.table1 import write_table1
 
         written = write_table1(params, root=args.root)
     elif params.study.kind == "closedloop":
@@ -26,7 +26,7 @@ def run(args: argparse.Namespace) -> int:
 
         written = write_closed_loop_report(params, root=args.root)
     else:
-        from steerfuse.report_studies import write_study_report
+        from steerfuse.reports.studies import write_study_report
 
         written = write_study_report(params, root=args.root)
     for path in written:

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 @dataclass(frozen=True)
 class ReportParams:
-    """Paired bootstrap of each row's test-RMSE difference to `reference` (steerfuse.report_stats).
+    """Paired bootstrap of each row's test-RMSE difference to `reference` (steerfuse.reports.stats).
 
     `resamples` draws of the test pairs with replacement from a generator seeded with `seed`
     (so a report is reproducible), a `confidence` percentile interval; a difference whose

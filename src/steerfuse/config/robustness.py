@@ -13,6 +13,9 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
+# the robustness stage writes metrics/robustness/NAME.json; the report reads them there
+RESULTS_DIR = "robustness"
+
 RotationAxis = Literal["roll", "pitch", "yaw"]
 TranslationAxis = Literal["x", "y", "z"]
 

@@ -1,6 +1,6 @@
 """A picture of a few pairs for a person to check: depth, bird's-eye view, events, steering.
 
-matplotlib comes with the `train` extra; it is imported only here.
+matplotlib comes with the `train` extra; it is imported only when drawing (steerfuse.plotting).
 """
 
 from __future__ import annotations
@@ -36,15 +36,9 @@ def write_preview(
     dataset: str | Path, out: str | Path, split: str = "train", pairs: int = 4
 ) -> Path:
     """Draw `pairs` pairs spread over `split` into the PNG `out`."""
-    try:
-        import matplotlib
+    from steerfuse.plotting import pyplot
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        raise SteerfuseError(
-            "preview needs matplotlib (install steerfuse[train])", file=str(out)
-        ) from None
+    plt = pyplot(out)
     ds = open_dataset(dataset, split)
     if len(ds) == 0:
         raise SteerfuseError(f"split {split!r} has no pairs", file=str(dataset))

@@ -17,7 +17,7 @@ Public contract (used by training, export and the report):
   (every row keeps both inputs).
 - `count(variant, params, *, height=260, width=346) -> ModelCount(params, flops, ...)`,
   counted on the meta device; `count_parameters`, `count_flops` for any module.
-- `reference`: the paper's figures (Table I sizes and accuracy, ablations).
+- the paper's figures (Table I sizes and accuracy, ablations): `steerfuse.reports.paper`.
 """
 
 from steerfuse.models.counting import COUNTER, ModelCount, count, count_flops, count_parameters

@@ -9,10 +9,9 @@ from typing import Any
 
 def plot_predictions(rows: Sequence[dict[str, Any]], out: str | Path, *, title: str) -> None:
     """Left: steering over time, one panel row per test sequence; right: predicted vs true."""
-    import matplotlib
+    from steerfuse.plotting import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot(out)
 
     sequences = list(dict.fromkeys(r["sequence"] for r in rows)) or ["(none)"]
     fig = plt.figure(figsize=(12, 2.6 * len(sequences) + 1), constrained_layout=True)

@@ -20,12 +20,11 @@ from torch.utils.data import DataLoader
 from steerfuse import tracking
 from steerfuse.atomic import atomic_path
 from steerfuse.config import Params
+from steerfuse.config.robustness import RESULTS_DIR
 from steerfuse.data.perturb import PerturbedDataset, robustness_grid
 from steerfuse.errors import SteerfuseError
 from steerfuse.training.data import NormalisedPairs, evenly_spaced, open_split
 from steerfuse.training.evaluate import compute_metrics, open_trained
-
-RESULTS_DIR = "robustness"
 
 
 def results_file(params: Params, variant: str, root: str | Path = ".") -> Path:

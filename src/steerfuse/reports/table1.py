@@ -6,7 +6,7 @@ evaluated without `--seed` is `metrics/ROW.json`), and, where the runtime benchm
 `metrics/bench/ROW.json` (`steerfuse bench runtime --out`: its `fps`, the ONNX model alone on
 the CPU, and `end_to_end_fps`, with the car's preprocessing). Accuracy is the mean ± standard
 deviation over the seeds found, and each row's test-RMSE difference to `report.reference` comes
-with a paired bootstrap interval on the same test pairs (steerfuse.report_stats). A reference
+with a paired bootstrap interval on the same test pairs (steerfuse.reports.stats). A reference
 row "predict the training mean" shows what a row must beat. Missing figures print as "n/a";
 nothing is invented.
 """
@@ -24,8 +24,8 @@ import numpy as np
 from steerfuse.atomic import atomic_path, write_text_atomic
 from steerfuse.config import Params
 from steerfuse.config.train import run_name
-from steerfuse.models.reference import TABLE_I
-from steerfuse.report_stats import Interval, mean_std, paired_bootstrap
+from steerfuse.reports.paper import TABLE_I
+from steerfuse.reports.stats import Interval, mean_std, paired_bootstrap
 
 LABELS = {
     "event": "Event only",
@@ -421,10 +421,9 @@ def csv_text(rows: list[dict[str, Any]]) -> str:
 
 def chart(rows: list[dict[str, Any]], out: Path) -> None:
     """RMSE and EVA per row, ours beside the paper's."""
-    import matplotlib
+    from steerfuse.plotting import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot(out)
 
     labels = [r["row"] for r in rows]
     x = np.arange(len(rows))

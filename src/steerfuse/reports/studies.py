@@ -14,10 +14,12 @@ from typing import Any
 
 from steerfuse.atomic import atomic_path, write_text_atomic
 from steerfuse.config import Params
+from steerfuse.config.robustness import RESULTS_DIR
 from steerfuse.config.train import run_name
-from steerfuse.models.reference import COMPONENT_ABLATION_RMSE, LATENT_RANK_RMSE
-from steerfuse.report import LABELS, fmt_num, read_json
-from steerfuse.report_stats import mean_std
+from steerfuse.plotting import pyplot
+from steerfuse.reports.paper import COMPONENT_ABLATION_RMSE, LATENT_RANK_RMSE
+from steerfuse.reports.stats import mean_std
+from steerfuse.reports.table1 import LABELS, fmt_num, read_json
 
 ABLATION_COLUMNS = (
     "run",
@@ -164,19 +166,10 @@ def _csv(rows: list[dict[str, Any]], columns: tuple[str, ...]) -> str:
     return buf.getvalue()
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def ablation_chart(params: Params, rows: list[dict[str, Any]], out: Path) -> None:
     import numpy as np
 
-    plt = _pyplot()
+    plt = pyplot(out)
     fig, ax = plt.subplots(figsize=(max(6.0, 1.3 * len(rows) + 2), 4.2), constrained_layout=True)
     x = np.arange(len(rows))
     ours = [np.nan if r["rmse"] is None else r["rmse"] for r in rows]
@@ -207,8 +200,6 @@ ROBUST_COLUMNS = (
 
 
 def robustness_results(params: Params, root: str | Path = ".") -> dict[str, dict[str, Any] | None]:
-    from steerfuse.training.robustness import RESULTS_DIR
-
     base = Path(root) / params.paths.metrics / RESULTS_DIR
     return {v: read_json(base / f"{v}.json") for v in params.study.variants}
 
@@ -290,7 +281,7 @@ def chart_log_scale(results: dict[str, dict[str, Any] | None]) -> bool:
 
 def robustness_chart(results: dict[str, dict[str, Any] | None], out: Path) -> None:
     """RMSE against magnitude: one panel per perturbed quantity, one line per row."""
-    plt = _pyplot()
+    plt = pyplot(out)
     log_scale = chart_log_scale(results)
     panels: list[tuple[str, str | None]] = []
     for r in results.values():
