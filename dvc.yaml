@@ -8,9 +8,34 @@ stages:
         steerfuse simulate --out ${paths.bags}/${item.name}.bag --seed ${item.seed}
         --duration ${item.duration_s} --track ${item.track} --force
       deps:
-        - src/steerfuse/sim
-        - src/steerfuse/bags/writer.py
+        # source: python -m steerfuse.devtools.dvc_deps --write
+        - src/steerfuse/__init__.py
+        - src/steerfuse/atomic.py
+        - src/steerfuse/bags/__init__.py
         - src/steerfuse/bags/types.py
+        - src/steerfuse/bags/writer.py
+        - src/steerfuse/commands/__init__.py
+        - src/steerfuse/commands/simulate.py
+        - src/steerfuse/config/__init__.py
+        - src/steerfuse/config/common.py
+        - src/steerfuse/config/drive.py
+        - src/steerfuse/config/extract.py
+        - src/steerfuse/config/loader.py
+        - src/steerfuse/config/model.py
+        - src/steerfuse/config/movie.py
+        - src/steerfuse/config/node.py
+        - src/steerfuse/config/overlay.py
+        - src/steerfuse/config/report.py
+        - src/steerfuse/config/robustness.py
+        - src/steerfuse/config/runtime.py
+        - src/steerfuse/config/sim.py
+        - src/steerfuse/config/study.py
+        - src/steerfuse/config/train.py
+        - src/steerfuse/errors.py
+        - src/steerfuse/preprocess/__init__.py
+        - src/steerfuse/preprocess/geometry.py
+        - src/steerfuse/progress.py
+        - src/steerfuse/sim
       params:
         - sim
         - calibration
@@ -22,9 +47,52 @@ stages:
     cmd: steerfuse extract
     deps:
       - ${paths.bags}
-      - src/steerfuse/bags
-      - src/steerfuse/preprocess
-      - src/steerfuse/data
+      # source: python -m steerfuse.devtools.dvc_deps --write
+      - src/steerfuse/__init__.py
+      - src/steerfuse/atomic.py
+      - src/steerfuse/bags/__init__.py
+      - src/steerfuse/bags/event_packet.py
+      - src/steerfuse/bags/events.py
+      - src/steerfuse/bags/integrity.py
+      - src/steerfuse/bags/reader.py
+      - src/steerfuse/bags/ros1_linear.py
+      - src/steerfuse/bags/storage_check.py
+      - src/steerfuse/bags/types.py
+      - src/steerfuse/commands/__init__.py
+      - src/steerfuse/commands/extract.py
+      - src/steerfuse/config/__init__.py
+      - src/steerfuse/config/common.py
+      - src/steerfuse/config/drive.py
+      - src/steerfuse/config/extract.py
+      - src/steerfuse/config/loader.py
+      - src/steerfuse/config/model.py
+      - src/steerfuse/config/movie.py
+      - src/steerfuse/config/node.py
+      - src/steerfuse/config/overlay.py
+      - src/steerfuse/config/report.py
+      - src/steerfuse/config/robustness.py
+      - src/steerfuse/config/runtime.py
+      - src/steerfuse/config/sim.py
+      - src/steerfuse/config/study.py
+      - src/steerfuse/config/train.py
+      - src/steerfuse/data/__init__.py
+      - src/steerfuse/data/alloc.py
+      - src/steerfuse/data/cleansing.py
+      - src/steerfuse/data/dataset.py
+      - src/steerfuse/data/extract.py
+      - src/steerfuse/data/perturb.py
+      - src/steerfuse/data/plan.py
+      - src/steerfuse/data/splits.py
+      - src/steerfuse/data/storage.py
+      - src/steerfuse/data/targets.py
+      - src/steerfuse/data/topics.py
+      - src/steerfuse/data/windows.py
+      - src/steerfuse/errors.py
+      - src/steerfuse/preprocess/__init__.py
+      - src/steerfuse/preprocess/depth.py
+      - src/steerfuse/preprocess/events.py
+      - src/steerfuse/preprocess/geometry.py
+      - src/steerfuse/progress.py
     params:
       - extract
       - topics
@@ -43,14 +111,48 @@ stages:
     cmd: steerfuse train --variant ${item.variant} --seed ${item.seed}
     deps:
       - ${paths.dataset}
+      # source: python -m steerfuse.devtools.dvc_deps --write
+      - src/steerfuse/__init__.py
+      - src/steerfuse/atomic.py
+      - src/steerfuse/commands/__init__.py
+      - src/steerfuse/commands/_common.py
+      - src/steerfuse/commands/train.py
+      - src/steerfuse/config/__init__.py
+      - src/steerfuse/config/common.py
+      - src/steerfuse/config/drive.py
+      - src/steerfuse/config/extract.py
+      - src/steerfuse/config/loader.py
+      - src/steerfuse/config/model.py
+      - src/steerfuse/config/movie.py
+      - src/steerfuse/config/node.py
+      - src/steerfuse/config/overlay.py
+      - src/steerfuse/config/report.py
+      - src/steerfuse/config/robustness.py
+      - src/steerfuse/config/runtime.py
+      - src/steerfuse/config/sim.py
+      - src/steerfuse/config/study.py
+      - src/steerfuse/config/train.py
+      - src/steerfuse/data/__init__.py
+      - src/steerfuse/data/dataset.py
+      - src/steerfuse/data/perturb.py
+      - src/steerfuse/data/splits.py
+      - src/steerfuse/data/storage.py
+      - src/steerfuse/errors.py
       - src/steerfuse/models
-      - src/steerfuse/preprocess/normalise.py
+      - src/steerfuse/preprocess
+      - src/steerfuse/tracking/__init__.py
+      - src/steerfuse/tracking/runs.py
+      - src/steerfuse/training/__init__.py
       - src/steerfuse/training/augment.py
       - src/steerfuse/training/batchnorm.py
+      - src/steerfuse/training/checkpoint.py
+      - src/steerfuse/training/compute.py
       - src/steerfuse/training/data.py
       - src/steerfuse/training/fit.py
       - src/steerfuse/training/losses.py
+      - src/steerfuse/training/metrics.py
       - src/steerfuse/training/module.py
+      - src/steerfuse/training/progress.py
       - src/steerfuse/training/state.py
     params:
       - model
@@ -81,11 +183,75 @@ stages:
     deps:
       - ${paths.dataset}
       - ${paths.models}/${item.variant}@s${item.seed}
-      - src/steerfuse/training/evaluate.py
-      - src/steerfuse/training/metrics.py
-      - src/steerfuse/training/plots.py
-      - src/steerfuse/training/clip.py
+      # source: python -m steerfuse.devtools.dvc_deps --write
+      - src/steerfuse/__init__.py
+      - src/steerfuse/atomic.py
+      - src/steerfuse/bags/__init__.py
+      - src/steerfuse/bags/event_packet.py
+      - src/steerfuse/bags/events.py
+      - src/steerfuse/bags/integrity.py
+      - src/steerfuse/bags/reader.py
+      - src/steerfuse/bags/ros1_linear.py
+      - src/steerfuse/bags/storage_check.py
+      - src/steerfuse/bags/types.py
+      - src/steerfuse/commands/__init__.py
+      - src/steerfuse/commands/_common.py
+      - src/steerfuse/commands/evaluate.py
+      - src/steerfuse/config/__init__.py
+      - src/steerfuse/config/common.py
+      - src/steerfuse/config/drive.py
+      - src/steerfuse/config/extract.py
+      - src/steerfuse/config/loader.py
+      - src/steerfuse/config/model.py
+      - src/steerfuse/config/movie.py
+      - src/steerfuse/config/node.py
+      - src/steerfuse/config/overlay.py
+      - src/steerfuse/config/report.py
+      - src/steerfuse/config/robustness.py
+      - src/steerfuse/config/runtime.py
+      - src/steerfuse/config/sim.py
+      - src/steerfuse/config/study.py
+      - src/steerfuse/config/train.py
+      - src/steerfuse/data/__init__.py
+      - src/steerfuse/data/alloc.py
+      - src/steerfuse/data/cleansing.py
+      - src/steerfuse/data/dataset.py
+      - src/steerfuse/data/extract.py
+      - src/steerfuse/data/perturb.py
+      - src/steerfuse/data/plan.py
+      - src/steerfuse/data/splits.py
+      - src/steerfuse/data/storage.py
+      - src/steerfuse/data/targets.py
+      - src/steerfuse/data/topics.py
+      - src/steerfuse/data/windows.py
+      - src/steerfuse/errors.py
+      - src/steerfuse/models
+      - src/steerfuse/plotting.py
+      - src/steerfuse/preprocess
+      - src/steerfuse/progress.py
+      - src/steerfuse/runtime/__init__.py
+      - src/steerfuse/runtime/buffer.py
+      - src/steerfuse/runtime/metadata.py
       - src/steerfuse/runtime/movie.py
+      - src/steerfuse/runtime/replay.py
+      - src/steerfuse/runtime/runner.py
+      - src/steerfuse/runtime/stream.py
+      - src/steerfuse/tracking/__init__.py
+      - src/steerfuse/tracking/runs.py
+      - src/steerfuse/training/__init__.py
+      - src/steerfuse/training/augment.py
+      - src/steerfuse/training/batchnorm.py
+      - src/steerfuse/training/checkpoint.py
+      - src/steerfuse/training/clip.py
+      - src/steerfuse/training/compute.py
+      - src/steerfuse/training/data.py
+      - src/steerfuse/training/evaluate.py
+      - src/steerfuse/training/losses.py
+      - src/steerfuse/training/metrics.py
+      - src/steerfuse/training/module.py
+      - src/steerfuse/training/plots.py
+      - src/steerfuse/training/progress.py
+      - src/steerfuse/training/state.py
       # the first seed's run also writes plots/NAME/test_clip.mp4 (logged to MLflow): the
       # exported model (exports/ROW.onnx, the first seed's) on the first test bag
       - ${export.out_dir}/${item.variant}.onnx
@@ -116,9 +282,82 @@ stages:
       deps:
         - ${paths.models}/${item}@s${train.seeds[0]}
         - ${paths.dataset}
-        - src/steerfuse/export
-        - src/steerfuse/runtime
+        # source: python -m steerfuse.devtools.dvc_deps --write
+        - src/steerfuse/__init__.py
+        - src/steerfuse/atomic.py
+        - src/steerfuse/bags/__init__.py
+        - src/steerfuse/bags/event_packet.py
+        - src/steerfuse/bags/events.py
+        - src/steerfuse/bags/integrity.py
+        - src/steerfuse/bags/reader.py
+        - src/steerfuse/bags/ros1_linear.py
+        - src/steerfuse/bags/storage_check.py
+        - src/steerfuse/bags/types.py
+        - src/steerfuse/commands/__init__.py
+        - src/steerfuse/commands/_common.py
+        - src/steerfuse/commands/export.py
+        - src/steerfuse/config/__init__.py
+        - src/steerfuse/config/common.py
+        - src/steerfuse/config/drive.py
+        - src/steerfuse/config/extract.py
+        - src/steerfuse/config/loader.py
+        - src/steerfuse/config/model.py
+        - src/steerfuse/config/movie.py
+        - src/steerfuse/config/node.py
+        - src/steerfuse/config/overlay.py
+        - src/steerfuse/config/report.py
+        - src/steerfuse/config/robustness.py
+        - src/steerfuse/config/runtime.py
+        - src/steerfuse/config/sim.py
+        - src/steerfuse/config/study.py
+        - src/steerfuse/config/train.py
+        - src/steerfuse/data/__init__.py
+        - src/steerfuse/data/alloc.py
+        - src/steerfuse/data/cleansing.py
+        - src/steerfuse/data/dataset.py
+        - src/steerfuse/data/extract.py
+        - src/steerfuse/data/perturb.py
+        - src/steerfuse/data/plan.py
+        - src/steerfuse/data/splits.py
+        - src/steerfuse/data/storage.py
+        - src/steerfuse/data/targets.py
+        - src/steerfuse/data/topics.py
+        - src/steerfuse/data/windows.py
+        - src/steerfuse/errors.py
+        - src/steerfuse/export/__init__.py
+        - src/steerfuse/export/metadata.py
+        - src/steerfuse/export/onnx_file.py
+        - src/steerfuse/export/parity.py
+        - src/steerfuse/export/quantize.py
+        - src/steerfuse/export/variant.py
+        - src/steerfuse/models
+        - src/steerfuse/plotting.py
         - src/steerfuse/preprocess
+        - src/steerfuse/progress.py
+        - src/steerfuse/runtime/__init__.py
+        - src/steerfuse/runtime/buffer.py
+        - src/steerfuse/runtime/metadata.py
+        - src/steerfuse/runtime/movie.py
+        - src/steerfuse/runtime/replay.py
+        - src/steerfuse/runtime/runner.py
+        - src/steerfuse/runtime/stream.py
+        - src/steerfuse/tracking/__init__.py
+        - src/steerfuse/tracking/models.py
+        - src/steerfuse/tracking/runs.py
+        - src/steerfuse/training/__init__.py
+        - src/steerfuse/training/augment.py
+        - src/steerfuse/training/batchnorm.py
+        - src/steerfuse/training/checkpoint.py
+        - src/steerfuse/training/clip.py
+        - src/steerfuse/training/compute.py
+        - src/steerfuse/training/data.py
+        - src/steerfuse/training/evaluate.py
+        - src/steerfuse/training/losses.py
+        - src/steerfuse/training/metrics.py
+        - src/steerfuse/training/module.py
+        - src/steerfuse/training/plots.py
+        - src/steerfuse/training/progress.py
+        - src/steerfuse/training/state.py
       params:
         - export
         - tracking
@@ -136,8 +375,52 @@ stages:
         --out ${paths.metrics}/bench/${item}.json
       deps:
         - ${export.out_dir}/${item}.onnx
-        - src/steerfuse/runtime
-        - src/steerfuse/preprocess
+        # source: python -m steerfuse.devtools.dvc_deps --write
+        - src/steerfuse/__init__.py
+        - src/steerfuse/atomic.py
+        - src/steerfuse/commands/__init__.py
+        - src/steerfuse/commands/_common.py
+        - src/steerfuse/commands/bench_runtime.py
+        - src/steerfuse/config/__init__.py
+        - src/steerfuse/config/common.py
+        - src/steerfuse/config/drive.py
+        - src/steerfuse/config/extract.py
+        - src/steerfuse/config/loader.py
+        - src/steerfuse/config/model.py
+        - src/steerfuse/config/movie.py
+        - src/steerfuse/config/node.py
+        - src/steerfuse/config/overlay.py
+        - src/steerfuse/config/report.py
+        - src/steerfuse/config/robustness.py
+        - src/steerfuse/config/runtime.py
+        - src/steerfuse/config/sim.py
+        - src/steerfuse/config/study.py
+        - src/steerfuse/config/train.py
+        - src/steerfuse/errors.py
+        - src/steerfuse/export/__init__.py
+        - src/steerfuse/export/torch_bench.py
+        - src/steerfuse/models
+        - src/steerfuse/preprocess/__init__.py
+        - src/steerfuse/preprocess/depth.py
+        - src/steerfuse/preprocess/events.py
+        - src/steerfuse/preprocess/normalise.py
+        - src/steerfuse/progress.py
+        - src/steerfuse/runtime/__init__.py
+        - src/steerfuse/runtime/bench.py
+        - src/steerfuse/runtime/buffer.py
+        - src/steerfuse/runtime/metadata.py
+        - src/steerfuse/runtime/runner.py
+        - src/steerfuse/tracking/__init__.py
+        - src/steerfuse/tracking/bench.py
+        - src/steerfuse/tracking/runs.py
+        - src/steerfuse/training/__init__.py
+        - src/steerfuse/training/augment.py
+        - src/steerfuse/training/batchnorm.py
+        - src/steerfuse/training/checkpoint.py
+        - src/steerfuse/training/losses.py
+        - src/steerfuse/training/metrics.py
+        - src/steerfuse/training/module.py
+        - src/steerfuse/training/state.py
       params:
         - runtime
       metrics:
@@ -152,8 +435,71 @@ stages:
       - ${paths.metrics}
       # test predictions of every (row, seed): the paired bootstrap
       - ${paths.plots}
-      - src/steerfuse/report.py
-      - src/steerfuse/report_stats.py
+      # source: python -m steerfuse.devtools.dvc_deps --write
+      - src/steerfuse/__init__.py
+      - src/steerfuse/atomic.py
+      - src/steerfuse/bags/__init__.py
+      - src/steerfuse/bags/event_packet.py
+      - src/steerfuse/bags/events.py
+      - src/steerfuse/bags/integrity.py
+      - src/steerfuse/bags/reader.py
+      - src/steerfuse/bags/ros1_linear.py
+      - src/steerfuse/bags/storage_check.py
+      - src/steerfuse/bags/types.py
+      - src/steerfuse/closedloop
+      - src/steerfuse/commands/__init__.py
+      - src/steerfuse/commands/_common.py
+      - src/steerfuse/commands/report.py
+      - src/steerfuse/config/__init__.py
+      - src/steerfuse/config/common.py
+      - src/steerfuse/config/drive.py
+      - src/steerfuse/config/extract.py
+      - src/steerfuse/config/loader.py
+      - src/steerfuse/config/model.py
+      - src/steerfuse/config/movie.py
+      - src/steerfuse/config/node.py
+      - src/steerfuse/config/overlay.py
+      - src/steerfuse/config/report.py
+      - src/steerfuse/config/robustness.py
+      - src/steerfuse/config/runtime.py
+      - src/steerfuse/config/sim.py
+      - src/steerfuse/config/study.py
+      - src/steerfuse/config/train.py
+      - src/steerfuse/data/__init__.py
+      - src/steerfuse/data/alloc.py
+      - src/steerfuse/data/cleansing.py
+      - src/steerfuse/data/dataset.py
+      - src/steerfuse/data/extract.py
+      - src/steerfuse/data/perturb.py
+      - src/steerfuse/data/plan.py
+      - src/steerfuse/data/splits.py
+      - src/steerfuse/data/storage.py
+      - src/steerfuse/data/targets.py
+      - src/steerfuse/data/topics.py
+      - src/steerfuse/data/windows.py
+      - src/steerfuse/errors.py
+      - src/steerfuse/plotting.py
+      - src/steerfuse/preprocess
+      - src/steerfuse/reports
+      - src/steerfuse/runtime/__init__.py
+      - src/steerfuse/runtime/buffer.py
+      - src/steerfuse/runtime/metadata.py
+      - src/steerfuse/runtime/replay.py
+      - src/steerfuse/runtime/runner.py
+      - src/steerfuse/runtime/stream.py
+      - src/steerfuse/sim/__init__.py
+      - src/steerfuse/sim/camera.py
+      - src/steerfuse/sim/controller.py
+      - src/steerfuse/sim/events.py
+      - src/steerfuse/sim/lidar.py
+      - src/steerfuse/sim/raycast.py
+      - src/steerfuse/sim/rig.py
+      - src/steerfuse/sim/simulator.py
+      - src/steerfuse/sim/textures.py
+      - src/steerfuse/sim/track.py
+      - src/steerfuse/sim/vehicle.py
+      - src/steerfuse/tracking/__init__.py
+      - src/steerfuse/tracking/runs.py
     params:
       - train.variants
       - train.seeds

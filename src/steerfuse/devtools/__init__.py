@@ -1,0 +1,1 @@
+"""Tools for working on steerfuse itself (not used by the pipeline or the car)."""
