@@ -17,7 +17,9 @@
 # steps: LiDAR-only with p = 0.75 -> val EVA 0.00, with p = 0 -> val EVA 0.92, test 0.93.
 # The paper's regime, 200 epochs with p = 0.75, is profiles/paper.yaml.
 #
-#   steerfuse params --params profiles/bench.yaml --out params.yaml && dvc repro
+#   dvc exp run --temp -n bench $(steerfuse params --params profiles/bench.yaml --dvc-set)
+#                                    # the whole pipeline as a DVC experiment: params.yaml
+#                                    # stays as committed (see the README's Profiles)
 #   steerfuse train --variant ours --params profiles/bench.yaml      # or one row by hand
 #   steerfuse bench train --params profiles/bench.yaml               # re-project on this machine
 #

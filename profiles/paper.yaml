@@ -2,8 +2,9 @@
 # resolution, 200 epochs, batch 64, every training pair, the Table I recipe unchanged;
 # seven recordings of ~100 s (the paper: 7 bags, 27,452 pairs, 5 for training, 2 for test).
 #
-#   steerfuse params --params profiles/paper.yaml --out params.yaml   # the whole pipeline:
-#   dvc repro                                                         # (git checkout params.yaml to go back)
+#   dvc exp run --temp -n paper $(steerfuse params --params profiles/paper.yaml --dvc-set)
+#                                    # the whole pipeline as a DVC experiment: params.yaml
+#                                    # stays as committed (see the README's Profiles)
 #   steerfuse train --variant ours --params profiles/paper.yaml      # or one row by hand
 #
 # Several GPUs: train.compute.devices: N with strategy: ddp (and nodes: M on a cluster).

@@ -83,3 +83,19 @@ def test_dvc_exp_run_of_a_profile_leaves_params_yaml_unchanged(tmp_path) -> None
     )
     text = json.dumps(json.loads(shown.stdout))
     assert '"tiny"' in text and '"duration_s": 0.5' in text
+
+
+@pytest.mark.parametrize(
+    "profile", sorted((REPO / "profiles").glob("*.yaml")), ids=lambda p: p.name
+)
+def test_every_shipped_profile_runs_as_an_experiment_as_its_header_says(profile: Path) -> None:
+    """Each profile's changes convert to `-S` arguments, and its header shows that command
+    (not writing the profile over the tracked params.yaml)."""
+    args = set_params(profile, REPO / "params.yaml")
+    assert args and args[0] == "-S"
+    text = profile.read_text()
+    rel = profile.relative_to(REPO).as_posix()
+    assert (
+        f"dvc exp run --temp -n {profile.stem} $(steerfuse params --params {rel} --dvc-set)" in text
+    )
+    assert "--out params.yaml" not in text

@@ -13,8 +13,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--out",
         default=None,
         metavar="FILE",
-        help="write there (e.g. params.yaml, to run a profile through `dvc repro`) "
-        "instead of printing",
+        help="write there instead of printing (to run a profile through the pipeline, "
+        "use --dvc-set: the tracked params.yaml stays as committed)",
     )
     parser.add_argument(
         "--dvc-set",
