@@ -77,3 +77,37 @@ def resolve_target(args: argparse.Namespace):
         )
     params, name = with_seed(params, args.run, args.seed)
     return params, spec.variant, name
+
+
+def add_model_argument(parser: argparse.ArgumentParser, *, required: bool = True) -> None:
+    """`--model FILE`: an exported ONNX model (run, node, bench runtime, drive)."""
+    parser.add_argument(
+        "--model", required=required, metavar="FILE", help="an exported .onnx model"
+    )
+
+
+def add_threads_argument(parser: argparse.ArgumentParser) -> None:
+    """`--threads N`: onnxruntime's threads on the car's side (run, node, movie)."""
+    parser.add_argument(
+        "--threads", type=int, metavar="N", help="onnxruntime threads (default: runtime.threads)"
+    )
+
+
+def add_trained_row_arguments(parser: argparse.ArgumentParser, help_variant: str) -> None:
+    """`--variant NAME --seed S` of a trained row (export, robustness), + params and root."""
+    parser.add_argument("--variant", required=True, metavar="NAME", help=help_variant)
+    parser.add_argument(
+        "--seed",
+        type=int,
+        metavar="S",
+        help="use the run of seed S (models/NAME@sS, as `steerfuse train --seed S` names it)",
+    )
+    add_params_argument(parser)
+    add_root_argument(parser)
+
+
+def trained_row_name(args: argparse.Namespace) -> str | None:
+    """The model folder `--variant`/`--seed` name (None: the variant's own, seed unsaid)."""
+    from steerfuse.config.train import run_name
+
+    return None if args.seed is None else run_name(args.variant, args.seed)

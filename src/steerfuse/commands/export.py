@@ -4,19 +4,11 @@ from __future__ import annotations
 
 import argparse
 
-from steerfuse.commands._common import add_params_argument, add_root_argument
+from steerfuse.commands._common import add_trained_row_arguments, trained_row_name
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--variant", required=True, metavar="NAME", help="row to export, e.g. ours")
-    parser.add_argument(
-        "--seed",
-        type=int,
-        metavar="S",
-        help="use the run of seed S (models/NAME@sS, as `steerfuse train --seed S` names it)",
-    )
-    add_params_argument(parser)
-    add_root_argument(parser)
+    add_trained_row_arguments(parser, "row to export, e.g. ours")
     parser.add_argument(
         "--int8",
         action=argparse.BooleanOptionalAction,
@@ -28,12 +20,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from steerfuse.config import load_params
-    from steerfuse.config.train import run_name
     from steerfuse.export.variant import export_variant
     from steerfuse.progress import Progress
 
     params = load_params(args.params)
-    model = None if args.seed is None else run_name(args.variant, args.seed)
+    model = trained_row_name(args)
     clock = Progress("export", 0, mode="lines")
     report = export_variant(
         params, args.variant, root=args.root, force=args.force, quantize=args.int8, model=model

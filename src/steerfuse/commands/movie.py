@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import argparse
 
+from steerfuse.commands._common import add_threads_argument
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
@@ -29,9 +31,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="FILE",
         help="topics, pairing, cleansing and the movie: section (default: params.yaml if present)",
     )
-    parser.add_argument(
-        "--threads", type=int, metavar="N", help="onnxruntime threads (default: runtime.threads)"
-    )
+    add_threads_argument(parser)
     parser.add_argument("--csv", metavar="FILE", help="also write each frame's steering values")
     parser.add_argument(
         "--progress",

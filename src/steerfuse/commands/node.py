@@ -7,18 +7,18 @@ from __future__ import annotations
 
 import argparse
 
+from steerfuse.commands._common import add_model_argument, add_threads_argument
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--model", required=True, metavar="FILE", help="an exported .onnx model")
+    add_model_argument(parser)
     parser.add_argument(
         "--params",
         metavar="FILE",
         help="the `node:` section (topics, speed, limits, watchdog) and runtime.threads "
         "(default: params.yaml if present); ROS private parameters ~NAME override it",
     )
-    parser.add_argument(
-        "--threads", type=int, metavar="N", help="onnxruntime threads (default: runtime.threads)"
-    )
+    add_threads_argument(parser)
     parser.add_argument(
         "--summary", metavar="FILE", help="write the latency summary as JSON at shutdown"
     )

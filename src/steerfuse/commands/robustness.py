@@ -4,27 +4,18 @@ from __future__ import annotations
 
 import argparse
 
-from steerfuse.commands._common import add_params_argument, add_root_argument
+from steerfuse.commands._common import add_trained_row_arguments, trained_row_name
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--variant", required=True, metavar="NAME", help="trained row, e.g. ours")
-    parser.add_argument(
-        "--seed",
-        type=int,
-        metavar="S",
-        help="use the run of seed S (models/NAME@sS, as `steerfuse train --seed S` names it)",
-    )
-    add_params_argument(parser)
-    add_root_argument(parser)
+    add_trained_row_arguments(parser, "trained row, e.g. ours")
 
 
 def run(args: argparse.Namespace) -> int:
     from steerfuse.config import load_params
-    from steerfuse.config.train import run_name
 
     params = load_params(args.params)
-    model = None if args.seed is None else run_name(args.variant, args.seed)
+    model = trained_row_name(args)
     from steerfuse.training.robustness import evaluate_robustness, results_file
 
     result = evaluate_robustness(params, args.variant, root=args.root, model=model)

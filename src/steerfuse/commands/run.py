@@ -7,9 +7,11 @@ from __future__ import annotations
 
 import argparse
 
+from steerfuse.commands._common import add_model_argument, add_threads_argument
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--model", required=True, metavar="FILE", help="an exported .onnx model")
+    add_model_argument(parser)
     parser.add_argument(
         "--bag", required=True, metavar="BAG", help="a ROS1 .bag or ROS2 bag folder"
     )
@@ -19,9 +21,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="topics, pairing and cleansing (default: params.yaml if present); when given, its "
         "preprocessing settings must match the model's metadata",
     )
-    parser.add_argument(
-        "--threads", type=int, metavar="N", help="onnxruntime threads (default: runtime.threads)"
-    )
+    add_threads_argument(parser)
     parser.add_argument(
         "--csv", metavar="FILE", help="write every prediction beside the recorded steering"
     )
