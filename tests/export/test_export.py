@@ -174,6 +174,15 @@ def test_logged_to_the_rows_mlflow_run_and_registered_as_candidate(workspace) ->
     assert info.flavors["onnx"]["providers"] == ["CPUExecutionProvider"]
     reported = json.loads(workspace.report.read_text())["mlflow"]
     assert reported["version"] == int(version.version) and reported["alias"] == "candidate"
+    # the local store keeps no second copy: its files are hard links to the exports
+    import os
+    from urllib.parse import urlparse
+
+    location = urlparse(client.get_logged_model(info.model_id).artifact_location).path
+    assert os.path.samefile(Path(location) / "model.onnx", workspace.onnx)
+    assert reported["model_file_linked"] is True
+    run_dir = Path(urlparse(run.info.artifact_uri).path)
+    assert os.path.samefile(run_dir / "export" / "ours.int8.onnx", workspace.int8)
 
 
 def test_parity_check_fails_loudly_beyond_the_tolerance() -> None:

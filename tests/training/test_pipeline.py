@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import csv
 import json
+import os
+from pathlib import Path
+from urllib.parse import urlparse
 
 import numpy as np
 import pytest
@@ -131,6 +134,9 @@ def test_mlflow_run_records_everything(trained, mini) -> None:
     assert summary["mlflow_run_id"] == run.info.run_id
     artifacts = {a.path for a in client.list_artifacts(run.info.run_id)}
     assert {"checkpoint", "plots", "train.json", "ours.json"} <= artifacts
+    # the checkpoint artifact is the DVC output's file (a hard link), not a second copy
+    stored = Path(urlparse(run.info.artifact_uri).path) / "checkpoint" / "model.ckpt"
+    assert os.path.samefile(stored, root / "models" / "ours" / "model.ckpt")
     plots = {a.path for a in client.list_artifacts(run.info.run_id, "plots")}
     assert "plots/test_predictions.png" in plots
 

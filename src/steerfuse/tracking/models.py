@@ -16,10 +16,11 @@ from typing import Any
 
 from steerfuse.config import Params
 from steerfuse.errors import SteerfuseError
-from steerfuse.tracking.runs import URI_ENV, open_run
+from steerfuse.tracking.runs import URI_ENV, link_local_copy, open_run
 
 # what the logged model needs to be served (skips MLflow's slow requirement inference)
 PIP_REQUIREMENTS = ["onnx", "onnxruntime", "numpy"]
+ONNX_ARTIFACT = "model.onnx"  # the ONNX flavour's file inside the logged model
 
 
 def registered_name(experiment: str, variant: str) -> str:
@@ -87,11 +88,15 @@ def log_export(
                 metadata={"steerfuse_variant": variant},
             )
         del model
+        # the logged model's file holds the export's bytes: one inode, not a 2 GB copy
+        location = run.client.get_logged_model(info.model_id).artifact_location
+        linked = link_local_copy(location, ONNX_ARTIFACT, onnx_path)
         run.log_metrics(metrics)
         run.log_artifact(report_path, "export")
         if int8_path is not None:
-            run.log_artifact(int8_path, "export")
+            run.log_file(int8_path, "export")
         out: dict[str, Any] = {"run_id": run.run_id, "model_uri": info.model_uri}
+        out["model_file_linked"] = linked
         if name is not None:
             version = info.registered_model_version
             run.client.set_registered_model_alias(name, alias, version)

@@ -13,9 +13,12 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import filecmp
 import os
 import subprocess
 import time
+import urllib.parse
+import urllib.request
 from collections.abc import Iterator, Mapping
 from importlib import metadata
 from pathlib import Path
@@ -176,6 +179,16 @@ class TrackedRun:
     def log_artifact(self, path: str | Path, artifact_path: str | None = None) -> None:
         self.client.log_artifact(self.run_id, str(path), artifact_path)
 
+    def log_file(self, path: str | Path, artifact_path: str | None = None) -> bool:
+        """`log_artifact`, then, on a local artifact store, the stored copy replaced by a hard
+        link to `path` (the DVC output): the same bytes in the UI, no second copy on disk.
+
+        Returns whether it is a link (False on a server, or another file system)."""
+        self.log_artifact(path, artifact_path)
+        name = Path(path).name
+        rel = f"{artifact_path}/{name}" if artifact_path else name
+        return link_local_copy(self.client.get_run(self.run_id).info.artifact_uri, rel, path)
+
     def log_dataset(self, dataset: str | Path, manifest_sha256: str, context: str) -> None:
         """The extracted dataset as the run's MLflow dataset input (the UI's Dataset column).
 
@@ -187,6 +200,35 @@ class TrackedRun:
         entity = dataset_entity(dataset, manifest_sha256)
         tags = [InputTag(DATASET_CONTEXT_TAG, context)]
         self.client.log_inputs(self.run_id, datasets=[DatasetInput(entity, tags)])
+
+
+def link_local_copy(artifact_uri: str, relative: str, source: str | Path) -> bool:
+    """Replace the artifact `relative` under a local `artifact_uri` by a hard link to
+    `source` when both hold the same bytes; True if it is (now) a link.
+
+    MLflow copies every artifact; a checkpoint or an ONNX model of RAMNet is 2 GB, already
+    kept by DVC. Files are never rewritten in place (DVC's outputs are replaced by a rename,
+    and DVC keeps its cached files read-only), so a shared inode is safe. A server
+    (`mlflow-artifacts:`, `s3:`, ...) keeps its copy.
+    """
+    parsed = urllib.parse.urlparse(artifact_uri)
+    if parsed.scheme not in ("", "file"):
+        return False
+    dest = Path(urllib.request.url2pathname(parsed.path)) / relative
+    source = Path(source)
+    if not dest.is_file() or dest.stat().st_size != source.stat().st_size:
+        return False
+    if os.path.samefile(dest, source):
+        return True
+    if not filecmp.cmp(dest, source, shallow=False):
+        return False
+    tmp = dest.with_name(f".{dest.name}.link")
+    try:
+        os.link(source, tmp)
+    except OSError:  # another file system, or no hard links there
+        return False
+    os.replace(tmp, dest)
+    return True
 
 
 def dataset_entity(dataset: str | Path, manifest_sha256: str):

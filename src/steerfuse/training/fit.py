@@ -86,6 +86,15 @@ class StreamingCheckpointIO(TorchCheckpointIO):
             tmp.unlink(missing_ok=True)
 
 
+def _link_or_copy(src: Path, dest: Path) -> None:
+    """The best weights into the output: a hard link (the resume folder, deleted next, held
+    the only other name), a copy where the file system has none. RAMNet's is 2 GB."""
+    try:
+        os.link(src, dest)
+    except OSError:
+        shutil.copyfile(src, dest)
+
+
 @dataclass(frozen=True)
 class TrainSummary:
     out_dir: Path
@@ -269,7 +278,7 @@ def train_variant(
         out = model_dir(params, name, root)
         with atomic_path(out) as tmp:
             tmp.mkdir()
-            shutil.copyfile(resume.best, tmp / MODEL_FILE)
+            _link_or_copy(resume.best, tmp / MODEL_FILE)
             (tmp / NORMALISATION_FILE).write_text(json.dumps(stats.to_dict(), indent=2) + "\n")
             (tmp / SUMMARY_FILE).write_text(json.dumps(summary, indent=2) + "\n")
         if run is not None:
@@ -277,6 +286,6 @@ def train_variant(
             run.log_artifact(out / SUMMARY_FILE)
             run.log_artifact(out / NORMALISATION_FILE)
             if params.tracking.log_checkpoint:
-                run.log_artifact(out / MODEL_FILE, "checkpoint")
+                run.log_file(out / MODEL_FILE, "checkpoint")
     resume.clear()
     return TrainSummary(out, summary)
