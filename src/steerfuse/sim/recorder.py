@@ -91,6 +91,113 @@ def record(
     return stats
 
 
+class _Car:
+    """The car's publishers: each topic's messages with their header stamps, sequence
+    numbers and transport latency, into the recorder's receive-order queue."""
+
+    def __init__(
+        self, params: Params, flavour: str, bag: BagWriter, queue: _Queue, seq: dict[str, int]
+    ) -> None:
+        sim_p = params.sim
+        self.topics, self.pubs, self.timing = params.topics, sim_p.publishers, sim_p.timing
+        self.cam, self.servo = params.calibration.camera, params.calibration.servo
+        self.lidar, self.wheelbase_m = sim_p.lidar, sim_p.vehicle.wheelbase_m
+        self.flavour, self.factory = flavour, MessageFactory(flavour)
+        self.bag, self.queue, self.seq = bag, queue, seq
+        self.start_ns = round(self.timing.start_time_s * NS)
+        self.lat_ns = round(self.timing.transport_latency_s * NS)
+        self.scan_delay_ns = round((sim_p.lidar.scan_time_s + sim_p.lidar.latency_s) * NS)
+
+    def add_topics(self) -> None:
+        topics, pubs = self.topics, self.pubs
+        for topic, msgtype, node in (
+            (topics.scan, LASER_SCAN, pubs.scan_node),
+            (topics.events, EVENT_ARRAY, pubs.dvs_node),
+            (topics.camera_info, CAMERA_INFO, pubs.dvs_node),
+            (topics.ackermann, ACKERMANN_DRIVE_STAMPED, pubs.controller_node),
+            (topics.servo, FLOAT64, pubs.vesc_node),
+            (topics.odom, ODOMETRY, pubs.odom_node),
+        ):
+            self.bag.add_topic(topic, msgtype, callerid=node)
+
+    def next_seq(self, name: str) -> int:
+        self.seq[name] += 1
+        return self.seq[name] - 1
+
+    def put(self, recv_ns: int, topic: str, msg, msgtype: str) -> None:
+        self.queue.push(recv_ns, topic, self.bag.serialize(msg, msgtype))
+
+    def command(self, t_ns: int, steering: float, speed: float) -> float:
+        """The controller's Ackermann command and the VESC's servo value (returned)."""
+        timing, servo = self.timing, self.servo
+        ack = self.factory.ackermann(
+            t_ns, self.next_seq("ack"), self.pubs.ackermann_frame, steering, speed
+        )
+        self.put(t_ns + self.lat_ns, self.topics.ackermann, ack, ACKERMANN_DRIVE_STAMPED)
+        servo_value = float(
+            np.clip(servo.gain * steering + servo.offset, timing.servo_min, timing.servo_max)
+        )
+        servo_ns = t_ns + round(timing.vesc_latency_s * NS)
+        self.put(
+            servo_ns + self.lat_ns, self.topics.servo, self.factory.float64(servo_value), FLOAT64
+        )
+        return servo_value
+
+    def odometry(
+        self, now_ns: int, odom: np.ndarray, speed: float, servo_value: float, dt: float, rng
+    ) -> None:
+        """VESC odometry: dead reckoning from measured motor speed and the servo command."""
+        timing, servo, pubs = self.timing, self.servo, self.pubs
+        v_meas = speed + timing.odom_speed_noise_m_s * rng.standard_normal() if speed > 0 else 0.0
+        steer_meas = (servo_value - servo.offset) / servo.gain
+        yaw_rate = v_meas * np.tan(steer_meas) / self.wheelbase_m
+        odom += dt * np.array([v_meas * np.cos(odom[2]), v_meas * np.sin(odom[2]), yaw_rate])
+        msg = self.factory.odometry(
+            now_ns, self.next_seq("odom"), pubs.odom_frame, pubs.base_frame, *odom, v_meas, yaw_rate
+        )
+        self.put(now_ns + self.lat_ns, self.topics.odom, msg, ODOMETRY)
+
+    def scans(self, scans, n_beams: int) -> None:
+        for scan in scans:
+            stamp = self.start_ns + scan.start_ns
+            msg = self.factory.laser_scan(
+                self.lidar,
+                n_beams,
+                stamp,
+                self.next_seq("scan"),
+                self.pubs.laser_frame,
+                scan.ranges,
+            )
+            self.put(stamp + self.scan_delay_ns, self.topics.scan, msg, LASER_SCAN)
+
+    def events(self, packets, messages) -> None:
+        """The DAVIS driver's CameraInfo per packet and its event arrays."""
+        cam, pubs, start_ns = self.cam, self.pubs, self.start_ns
+        for packet in packets:
+            info = self.factory.camera_info(cam, 0, self.next_seq("info"), pubs.camera_info_frame)
+            arrival_ns = start_ns + round(packet.arrival_s * NS) + self.lat_ns
+            self.put(arrival_ns, self.topics.camera_info, info, CAMERA_INFO)
+        for m in messages:
+            ev = m.events
+            fields = dict(
+                stamp_ns=start_ns + m.stamp_us * 1000,
+                frame_id=pubs.events_frame,
+                height=cam.height,
+                width=cam.width,
+                x=ev["x"],
+                y=ev["y"],
+                t_ns=start_ns + ev["t_us"] * 1000,
+                polarity=ev["polarity"],
+            )
+            if self.flavour == "ros1":
+                data = serialize_event_array_ros1(seq=self.next_seq("events"), **fields)
+            else:
+                data = serialize_event_array_cdr(**fields)
+            self.queue.push(
+                start_ns + round(m.publish_s * NS) + self.lat_ns, self.topics.events, data
+            )
+
+
 def _record(
     params: Params,
     sim: Simulator,
@@ -101,40 +208,20 @@ def _record(
     stats: RecordStats,
     on_second: Callable[[], None] | None = None,
 ) -> None:
-    sim_p, topics = params.sim, params.topics
-    pubs, timing = sim_p.publishers, sim_p.timing
+    """Drive the simulated car for `duration_s` and record what its publishers send."""
+    sim_p = params.sim
     obs = sim.reset()
     rng = np.random.default_rng(sim.policy_seed)
     controller = PurePursuit(sim.route, sim_p.vehicle, sim_p.controller, rng)
     driver = DavisDriver(sim_p.davis)
-    factory = MessageFactory(flavour)
-    cam = params.calibration.camera
-    servo = params.calibration.servo
-    start_ns = round(timing.start_time_s * NS)
-    lat_ns = round(timing.transport_latency_s * NS)
-    scan_delay_ns = round((sim_p.lidar.scan_time_s + sim_p.lidar.latency_s) * NS)
     end_ns = round(duration_s * NS)
     seq = {name: int(rng.integers(0, 5000)) for name in ("scan", "events", "info", "ack", "odom")}
 
-    def next_seq(name: str) -> int:
-        seq[name] += 1
-        return seq[name] - 1
-
     with BagWriter(out, flavour, storage, ros1_chunk_bytes=sim_p.output.ros1_chunk_bytes) as bag:
-        for topic, msgtype, node in (
-            (topics.scan, LASER_SCAN, pubs.scan_node),
-            (topics.events, EVENT_ARRAY, pubs.dvs_node),
-            (topics.camera_info, CAMERA_INFO, pubs.dvs_node),
-            (topics.ackermann, ACKERMANN_DRIVE_STAMPED, pubs.controller_node),
-            (topics.servo, FLOAT64, pubs.vesc_node),
-            (topics.odom, ODOMETRY, pubs.odom_node),
-        ):
-            bag.add_topic(topic, msgtype, callerid=node)
         queue = _Queue(bag, stats)
-
-        def put(recv_ns: int, topic: str, msg, msgtype: str) -> None:
-            queue.push(recv_ns, topic, bag.serialize(msg, msgtype))
-
+        car = _Car(params, flavour, bag, queue, seq)
+        car.add_topics()
+        start_ns = car.start_ns
         ctl = sim_p.controller
         odom = np.array([obs.x, obs.y, obs.yaw])
         dt = sim.dt
@@ -142,75 +229,18 @@ def _record(
         k = 0
         while round(k * dt * NS) < end_ns:
             t = k * dt
-            t_ns = start_ns + round(t * NS)
             brake_s = obs.speed / sim_p.vehicle.max_decel_m_s2 + 0.2
             drive = ctl.idle_start_s <= t < duration_s - ctl.idle_end_s - brake_s
             steering, speed = controller.command(sim.vehicle.state, drive)
-            ack = factory.ackermann(t_ns, next_seq("ack"), pubs.ackermann_frame, steering, speed)
-            put(t_ns + lat_ns, topics.ackermann, ack, ACKERMANN_DRIVE_STAMPED)
-            servo_value = float(
-                np.clip(servo.gain * steering + servo.offset, timing.servo_min, timing.servo_max)
-            )
-            servo_ns = t_ns + round(timing.vesc_latency_s * NS)
-            put(servo_ns + lat_ns, topics.servo, factory.float64(servo_value), FLOAT64)
+            servo_value = car.command(start_ns + round(t * NS), steering, speed)
 
             obs = sim.step(steering, speed)
             stats.renders += obs.renders
             stats.driving_s += dt if obs.speed > 0.05 else 0.0
-            # VESC odometry: dead reckoning from measured motor speed and the servo command
-            now_ns = start_ns + obs.time_ns
-            v_meas = (
-                obs.speed + timing.odom_speed_noise_m_s * rng.standard_normal()
-                if obs.speed > 0
-                else 0.0
-            )
-            steer_meas = (servo_value - servo.offset) / servo.gain
-            yaw_rate = v_meas * np.tan(steer_meas) / sim_p.vehicle.wheelbase_m
-            odom += dt * np.array([v_meas * np.cos(odom[2]), v_meas * np.sin(odom[2]), yaw_rate])
-            msg = factory.odometry(
-                now_ns, next_seq("odom"), pubs.odom_frame, pubs.base_frame, *odom, v_meas, yaw_rate
-            )
-            put(now_ns + lat_ns, topics.odom, msg, ODOMETRY)
-
-            for scan in obs.scans:
-                stamp = start_ns + scan.start_ns
-                msg = factory.laser_scan(
-                    sim_p.lidar,
-                    sim.lidar.n_beams,
-                    stamp,
-                    next_seq("scan"),
-                    pubs.laser_frame,
-                    scan.ranges,
-                )
-                put(stamp + scan_delay_ns, topics.scan, msg, LASER_SCAN)
-
+            car.odometry(start_ns + obs.time_ns, odom, obs.speed, servo_value, dt, rng)
+            car.scans(obs.scans, sim.lidar.n_beams)
             stats.events += len(obs.events)
-            packets, messages = driver.feed(obs.events)
-            for packet in packets:
-                info = factory.camera_info(cam, 0, next_seq("info"), pubs.camera_info_frame)
-                put(
-                    start_ns + round(packet.arrival_s * NS) + lat_ns,
-                    topics.camera_info,
-                    info,
-                    CAMERA_INFO,
-                )
-            for m in messages:
-                ev = m.events
-                fields = dict(
-                    stamp_ns=start_ns + m.stamp_us * 1000,
-                    frame_id=pubs.events_frame,
-                    height=cam.height,
-                    width=cam.width,
-                    x=ev["x"],
-                    y=ev["y"],
-                    t_ns=start_ns + ev["t_us"] * 1000,
-                    polarity=ev["polarity"],
-                )
-                if flavour == "ros1":
-                    data = serialize_event_array_ros1(seq=next_seq("events"), **fields)
-                else:
-                    data = serialize_event_array_cdr(**fields)
-                queue.push(start_ns + round(m.publish_s * NS) + lat_ns, topics.events, data)
+            car.events(*driver.feed(obs.events))
 
             k += 1
             if on_second is not None and k % per_second == 0:
