@@ -31,6 +31,7 @@ from steerfuse.training.state import (
     MODEL_FILE,
     NORMALISATION_FILE,
     SUMMARY_FILE,
+    DatasetInfo,
     ResumeState,
     check_variant,
     dataset_info,
@@ -155,6 +156,82 @@ def _trainer(params: Params, resume: ResumeState, callbacks: list[Callback], bar
     )
 
 
+def _splits(data: DatasetInfo) -> tuple[Any, Any, tuple[int, ...], tuple[int, ...]]:
+    """The train and val splits (both must hold pairs) and the input shapes."""
+    train_split = open_split(data.path, "train")
+    val_split = open_split(data.path, "val")
+    if len(train_split) == 0 or len(val_split) == 0:
+        raise SteerfuseError(
+            f"the dataset needs training and validation pairs (train {len(train_split)}, "
+            f"val {len(val_split)})",
+            file=str(data.path),
+        )
+    first = train_split[0]
+    return train_split, val_split, tuple(first["depth"].shape), tuple(first["events"].shape)
+
+
+def _checkpoints(resume: ResumeState) -> tuple[ModelCheckpoint, ModelCheckpoint]:
+    """The best epoch's weights (on val/rmse), and the latest full state to resume from."""
+    best = ModelCheckpoint(
+        dirpath=resume.dir,
+        filename="best",
+        monitor="val/rmse",
+        mode="min",
+        save_top_k=1,
+        save_weights_only=True,
+        enable_version_counter=False,
+    )
+    # monitor None + top 1 = the latest full state (weights, optimiser, loops) every epoch
+    last = ModelCheckpoint(
+        dirpath=resume.dir, filename="last", save_top_k=1, enable_version_counter=False
+    )
+    return best, last
+
+
+def _log_start(
+    run: tracking.TrackedRun,
+    params: Params,
+    variant: str,
+    name: str,
+    data: DatasetInfo,
+    shapes: tuple[tuple[int, ...], tuple[int, ...]],
+    sizes: dict[str, int],
+    root: Path,
+) -> None:
+    """What the run records before the first epoch: parameters, the dataset, the sizes."""
+    run.log_params(
+        tracking.run_params(
+            params, variant, dataset_hash=data.manifest_sha256, root=root, name=name
+        )
+    )
+    run.log_params({"input.depth": shapes[0], "input.events": shapes[1]})
+    run.log_dataset(data.path, data.manifest_sha256, "training")
+    run.log_metrics({f"size.{k}": v for k, v in sizes.items()})
+
+
+def _write_outputs(
+    out: Path, resume: ResumeState, stats: NormStats, summary: dict[str, Any]
+) -> None:
+    """models/NAME in one atomic rename: the best weights, the normalisation, the summary."""
+    with atomic_path(out) as tmp:
+        tmp.mkdir()
+        _link_or_copy(resume.best, tmp / MODEL_FILE)
+        (tmp / NORMALISATION_FILE).write_text(json.dumps(stats.to_dict(), indent=2) + "\n")
+        (tmp / SUMMARY_FILE).write_text(json.dumps(summary, indent=2) + "\n")
+
+
+def _log_finished(
+    run: tracking.TrackedRun, params: Params, out: Path, summary: dict[str, Any]
+) -> None:
+    run.log_metrics(
+        {"best.val_rmse": summary["best_val_rmse"], "best.epoch": summary["best_epoch"]}
+    )
+    run.log_artifact(out / SUMMARY_FILE)
+    run.log_artifact(out / NORMALISATION_FILE)
+    if params.tracking.log_checkpoint:
+        run.log_file(out / MODEL_FILE, "checkpoint")
+
+
 def train_variant(
     params: Params,
     variant: str,
@@ -185,16 +262,7 @@ def train_variant(
     resume = ResumeState(params, name, fingerprint(params, variant, data.manifest_sha256), root)
     if rank == 0:
         resume.prepare()
-    train_split = open_split(data.path, "train")
-    val_split = open_split(data.path, "val")
-    if len(train_split) == 0 or len(val_split) == 0:
-        raise SteerfuseError(
-            f"the dataset needs training and validation pairs (train {len(train_split)}, "
-            f"val {len(val_split)})",
-            file=str(data.path),
-        )
-    first = train_split[0]
-    depth_shape, event_shape = tuple(first["depth"].shape), tuple(first["events"].shape)
+    train_split, val_split, depth_shape, event_shape = _splits(data)
     stats = _stats(train_split, params, resume)
     if stats.event_channels != event_shape[0]:
         raise SteerfuseError(
@@ -211,19 +279,7 @@ def train_variant(
     datamodule = PairsDataModule(data.path, cfg, stats)
     history = EpochHistory()
     bar, shown = progress_callbacks(cfg.progress, name, history)
-    best = ModelCheckpoint(
-        dirpath=resume.dir,
-        filename="best",
-        monitor="val/rmse",
-        mode="min",
-        save_top_k=1,
-        save_weights_only=True,
-        enable_version_counter=False,
-    )
-    # monitor None + top 1 = the latest full state (weights, optimiser, loops) every epoch
-    last = ModelCheckpoint(
-        dirpath=resume.dir, filename="last", save_top_k=1, enable_version_counter=False
-    )
+    best, last = _checkpoints(resume)
     everything: list[Callback] = [*shown, RngState(), best, last, *callbacks]
 
     last_ckpt = resume.resumable()
@@ -239,14 +295,7 @@ def train_variant(
     with run_ctx as run:
         if run is not None:
             resume.save_run_id(run.run_id)
-            run.log_params(
-                tracking.run_params(
-                    params, variant, dataset_hash=data.manifest_sha256, root=root, name=name
-                )
-            )
-            run.log_params({"input.depth": depth_shape, "input.events": event_shape})
-            run.log_dataset(data.path, data.manifest_sha256, "training")
-            run.log_metrics({f"size.{k}": v for k, v in sizes.items()})
+            _log_start(run, params, variant, name, data, (depth_shape, event_shape), sizes, root)
             everything.append(tracking.epoch_logger(run))
         if last_ckpt is not None and rank == 0:
             print(f"[{name}] resuming from {last_ckpt}", flush=True)
@@ -276,16 +325,8 @@ def train_variant(
             "mlflow_run_id": run.run_id if run is not None else None,
         }
         out = model_dir(params, name, root)
-        with atomic_path(out) as tmp:
-            tmp.mkdir()
-            _link_or_copy(resume.best, tmp / MODEL_FILE)
-            (tmp / NORMALISATION_FILE).write_text(json.dumps(stats.to_dict(), indent=2) + "\n")
-            (tmp / SUMMARY_FILE).write_text(json.dumps(summary, indent=2) + "\n")
+        _write_outputs(out, resume, stats, summary)
         if run is not None:
-            run.log_metrics({"best.val_rmse": summary["best_val_rmse"], "best.epoch": best_epoch})
-            run.log_artifact(out / SUMMARY_FILE)
-            run.log_artifact(out / NORMALISATION_FILE)
-            if params.tracking.log_checkpoint:
-                run.log_file(out / MODEL_FILE, "checkpoint")
+            _log_finished(run, params, out, summary)
     resume.clear()
     return TrainSummary(out, summary)
