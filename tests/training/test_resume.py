@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 import torch
@@ -21,6 +22,17 @@ class PowerCut(Callback):
     def on_train_epoch_start(self, trainer, pl_module) -> None:
         if trainer.current_epoch == 1:
             raise RuntimeError("power cut")
+
+
+class FinalState(Callback):
+    """Records the epoch of the resume state (last.ckpt) when training ends."""
+
+    def __init__(self) -> None:
+        self.last_epochs: list[int] = []
+
+    def on_train_end(self, trainer, pl_module) -> None:
+        last = Path(trainer.default_root_dir) / "last.ckpt"
+        self.last_epochs.append(torch.load(last, map_location="cpu", weights_only=False)["epoch"])
 
 
 def _weights(root, variant="lidar") -> dict[str, torch.Tensor]:
@@ -46,7 +58,10 @@ def test_resumed_training_equals_uninterrupted_training(mini, tmp_path, capsys) 
     assert [r["epoch"] for r in result.summary["history"]] == [0, 1]
 
     other, _ = mini.root(tmp_path / "b")
-    train_variant(params, "lidar", root=other)
+    probe = FinalState()
+    train_variant(params, "lidar", root=other, callbacks=[probe])
+    # the final epoch writes no resume state (the folder is deleted right after)
+    assert probe.last_epochs == [0]
     resumed, straight = _weights(root), _weights(other)
     assert resumed.keys() == straight.keys()
     for key in resumed:

@@ -182,10 +182,24 @@ def _checkpoints(resume: ResumeState) -> tuple[ModelCheckpoint, ModelCheckpoint]
         enable_version_counter=False,
     )
     # monitor None + top 1 = the latest full state (weights, optimiser, loops) every epoch
-    last = ModelCheckpoint(
+    last = _ResumePoint(
         dirpath=resume.dir, filename="last", save_top_k=1, enable_version_counter=False
     )
     return best, last
+
+
+class _ResumePoint(ModelCheckpoint):
+    """The latest full state after every epoch but the final one.
+
+    After the final epoch the run is finished and its resume folder deleted: that state
+    (3x the weights with AdamW's moments: 6 GB for RAMNet) would only be written to be
+    removed. A crash between that epoch and the outputs re-runs the final epoch.
+    """
+
+    def _save_none_monitor_checkpoint(self, trainer: pl.Trainer, monitor_candidates) -> None:
+        if trainer.max_epochs is not None and trainer.current_epoch >= trainer.max_epochs - 1:
+            return
+        super()._save_none_monitor_checkpoint(trainer, monitor_candidates)
 
 
 def _log_start(
