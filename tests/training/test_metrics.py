@@ -1,4 +1,4 @@
-"""RMSE, MAE and explained variance against their numpy formulas."""
+"""Training's RMSE, MAE and explained variance against the one numpy definition."""
 
 from __future__ import annotations
 
@@ -6,17 +6,14 @@ import numpy as np
 import pytest
 import torch
 
+from steerfuse.runtime.accuracy import error_figures
 from steerfuse.training.evaluate import compute_metrics
-from steerfuse.training.metrics import steering_metrics
+from steerfuse.training.metrics import METRIC_NAMES, steering_metrics
 
 
 def _numpy(pred: np.ndarray, truth: np.ndarray) -> dict[str, float]:
-    err = truth - pred
-    return {
-        "rmse": float(np.sqrt(np.mean(err**2))),
-        "mae": float(np.mean(np.abs(err))),
-        "eva": float(1.0 - np.var(err) / np.var(truth)),
-    }
+    figures = error_figures(truth, pred)
+    return {k: figures[k] for k in METRIC_NAMES}  # type: ignore[misc]
 
 
 def test_metrics_match_numpy_when_accumulated_over_batches() -> None:

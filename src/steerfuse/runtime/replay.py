@@ -27,6 +27,7 @@ from steerfuse.data.extract import EventSource
 from steerfuse.data.plan import BagPlan, plan_bag
 from steerfuse.errors import SteerfuseError
 from steerfuse.preprocess.events import EventFrameSpec
+from steerfuse.runtime.accuracy import error_figures
 from steerfuse.runtime.metadata import Preprocessing
 from steerfuse.runtime.runner import SteeringRunner
 from steerfuse.runtime.stream import Command, SteeringCore
@@ -163,21 +164,6 @@ def check_bag(runner: SteeringRunner, plan: BagPlan, params: Params, *, strict: 
 
 def _percentile(values: list[float], q: float) -> float | None:
     return float(np.percentile(values, q)) if values else None
-
-
-def error_figures(recorded: np.ndarray, predicted: np.ndarray) -> dict[str, float | None]:
-    """RMSE, MAE, max |error|, bias (degrees) and explained variance, numpy formulas."""
-    if len(recorded) == 0:
-        return dict.fromkeys(("rmse", "mae", "max_abs_error", "bias", "eva"))
-    err = predicted - recorded
-    var = float(np.var(recorded))
-    return {
-        "rmse": float(np.sqrt(np.mean(err**2))),
-        "mae": float(np.mean(np.abs(err))),
-        "max_abs_error": float(np.max(np.abs(err))),
-        "bias": float(np.mean(err)),
-        "eva": float(1.0 - np.var(err) / var) if var > 0 else None,
-    }
 
 
 def replay_bag(

@@ -42,8 +42,9 @@ def compute_metrics(prediction: torch.Tensor, truth: torch.Tensor) -> dict[str, 
     return {k: _finite(float(values[k])) for k in METRIC_NAMES}
 
 
-def predict_split(params: Params, trained, datamodule: PairsDataModule, split: str):
-    """(prediction, truth, t_ns, sequences) of every pair of `split`, in dataset order."""
+def predict_loader(params: Params, trained, loader):
+    """(prediction, truth, t_ns, sequences) of every pair `loader` yields, in order: the one
+    prediction path of evaluation and the robustness study (Lightning's `predict_step`)."""
     trainer = pl.Trainer(
         accelerator=params.train.compute.accelerator,
         devices=1,
@@ -52,13 +53,17 @@ def predict_split(params: Params, trained, datamodule: PairsDataModule, split: s
         enable_model_summary=False,
         enable_checkpointing=False,
     )
-    loader = datamodule.loader(split)
     batches = trainer.predict(trained.module, dataloaders=loader)
     prediction = torch.cat([b["prediction"] for b in batches])
     truth = torch.cat([b["steering"] for b in batches])
     t_ns = torch.cat([b["t_ns"] for b in batches])
     sequences = [s for b in batches for s in b["sequence"]]
     return prediction, truth, t_ns, sequences
+
+
+def predict_split(params: Params, trained, datamodule: PairsDataModule, split: str):
+    """(prediction, truth, t_ns, sequences) of every pair of `split`, in dataset order."""
+    return predict_loader(params, trained, datamodule.loader(split))
 
 
 def prediction_rows(prediction, truth, t_ns, sequences) -> list[dict[str, Any]]:

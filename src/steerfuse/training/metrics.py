@@ -1,4 +1,9 @@
-"""The one definition of the reported metrics: RMSE, MAE and explained variance, in degrees."""
+"""Training's accumulators of the reported metrics: RMSE, MAE and explained variance, in degrees.
+
+The definition is `steerfuse.runtime.accuracy.error_figures` (numpy, what a replay reports);
+these torchmetrics accumulate the same figures over batches and DDP ranks, and the tests hold
+them to it.
+"""
 
 from __future__ import annotations
 

@@ -14,7 +14,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-import torch
 from torch.utils.data import DataLoader
 
 from steerfuse import tracking
@@ -23,23 +22,13 @@ from steerfuse.config import Params
 from steerfuse.data.perturb import PerturbedDataset, robustness_grid
 from steerfuse.errors import SteerfuseError
 from steerfuse.training.data import NormalisedPairs, evenly_spaced, open_split
-from steerfuse.training.evaluate import compute_metrics, open_trained
+from steerfuse.training.evaluate import compute_metrics, open_trained, predict_loader
 
 RESULTS_DIR = "robustness"
 
 
 def results_file(params: Params, variant: str, root: str | Path = ".") -> Path:
     return Path(root) / params.paths.metrics / RESULTS_DIR / f"{variant}.json"
-
-
-@torch.inference_mode()
-def predict(network: torch.nn.Module, loader: DataLoader) -> tuple[torch.Tensor, torch.Tensor]:
-    """(prediction, truth) over `loader`, in order."""
-    predictions, truths = [], []
-    for batch in loader:
-        predictions.append(network(batch["depth"], batch["events"]).float())
-        truths.append(batch["steering"].float())
-    return torch.cat(predictions), torch.cat(truths)
 
 
 def evaluate_robustness(
@@ -57,7 +46,6 @@ def evaluate_robustness(
     grid = robustness_grid(params.robustness)
     subset = evenly_spaced(len(test), params.robustness.max_test_pairs)
     workers = params.train.compute.num_workers
-    network = trained.module.eval()
     points = []
     started = time.perf_counter()
     for i, perturbation in enumerate(grid):
@@ -72,7 +60,7 @@ def evaluate_robustness(
             num_workers=workers,
             persistent_workers=False,
         )
-        prediction, truth = predict(network, loader)
+        prediction, truth, _, _ = predict_loader(params, trained, loader)
         metrics = compute_metrics(prediction, truth)
         points.append(
             {
