@@ -66,17 +66,14 @@ def test_cross_track_is_the_distance_to_the_centreline() -> None:
 def test_sensor_checks_refuse_other_sensors(cl_dir: Path, cl_params, tmp_path: Path) -> None:
     check_model_fits(SteeringRunner(cl_dir / "lidar.onnx"), cl_params)  # fits
     pre = preprocessing(cl_params)
+    cam = pre.camera_model
     bad = {
-        "scan beams": dataclasses.replace(pre, scan=dict(pre.scan, beams=pre.scan["beams"] - 1)),
+        "scan beams": dataclasses.replace(pre, beams=pre.beams - 1),
         "camera K": dataclasses.replace(
-            pre, camera=dict(pre.camera, K=(np.array(pre.camera["K"]) * 1.1).tolist())
+            pre, camera_model=dataclasses.replace(cam, K=np.asarray(cam.K) * 1.1)
         ),
         "camera R_lidar_to_optical": dataclasses.replace(
-            pre,
-            camera=dict(
-                pre.camera,
-                R_lidar_to_optical=np.roll(np.array(pre.camera["R_lidar_to_optical"]), 1).tolist(),
-            ),
+            pre, camera_model=dataclasses.replace(cam, R=np.roll(np.asarray(cam.R), 1))
         ),
     }
     for key, p in bad.items():

@@ -15,7 +15,7 @@ from onnx import TensorProto, helper, numpy_helper
 
 from steerfuse.closedloop.sensors import simulator_facts
 from steerfuse.config import Params
-from steerfuse.preprocess.events import EventFrameSpec
+from steerfuse.preprocess.depth import CameraModel, ScanGeometry
 from steerfuse.preprocess.normalise import NormStats
 from steerfuse.runtime.metadata import (
     FORMAT,
@@ -45,54 +45,24 @@ PARAMS = {
 
 def preprocessing(params: Params) -> Preprocessing:
     facts = simulator_facts(params)
-    ex = params.extract
     width, height = facts["sensor size"]
-    spec = EventFrameSpec(
-        width=width,
-        height=height,
-        downscale=ex.downscale,
-        representation=ex.events.representation,
-        time_bins=ex.events.time_bins,
-        dtype=ex.events.dtype,
+    camera = CameraModel(
+        width,
+        height,
+        np.asarray(facts["camera K"], np.float64),
+        np.asarray(facts["camera D"], np.float64),
+        np.asarray(facts["camera R_lidar_to_optical"], np.float64),
+        np.asarray(facts["camera t_lidar_to_optical"], np.float64),
     )
-    stats = NormStats(0.1, 0.2, (0.5,) * spec.channels, (1.0,) * spec.channels, ())
-    return Preprocessing(
-        resolution={
-            "width": spec.out_width,
-            "height": spec.out_height,
-            "sensor_width": width,
-            "sensor_height": height,
-            "downscale": spec.downscale,
-        },
-        events={
-            "representation": spec.representation,
-            "time_bins": spec.time_bins,
-            "dtype": spec.dtype,
-        },
-        depth={
-            "view": ex.depth.view,
-            "max_range_m": ex.depth.max_range_m,
-            "min_depth_m": ex.depth.min_depth_m,
-            "fov_margin": ex.depth.fov_margin,
-            "bev_range_m": ex.depth.bev_range_m,
-        },
-        camera={
-            "width": width,
-            "height": height,
-            "K": facts["camera K"],
-            "D": facts["camera D"],
-            "R_lidar_to_optical": facts["camera R_lidar_to_optical"],
-            "t_lidar_to_optical": facts["camera t_lidar_to_optical"],
-        },
-        scan={
-            "angle_min": facts["scan angle_min"],
-            "angle_increment": facts["scan angle_increment"],
-            "range_min": facts["scan range_min"],
-            "range_max": facts["scan range_max"],
-            "beams": facts["scan beams"],
-        },
-        normalisation=stats.to_dict(),
+    scan = ScanGeometry(
+        facts["scan angle_min"],
+        facts["scan angle_increment"],
+        facts["scan range_min"],
+        facts["scan range_max"],
     )
+    pre = Preprocessing.from_params(params.extract, camera, scan, facts["scan beams"])
+    channels = pre.event_spec.channels
+    return pre.with_stats(NormStats(0.1, 0.2, (0.5,) * channels, (1.0,) * channels, ()))
 
 
 def write_model(

@@ -16,16 +16,30 @@ import torch
 from steerfuse.cli import main
 from steerfuse.config import load_params
 from steerfuse.data import open_dataset
-from steerfuse.data.dataset import read_manifest, spec_from_manifest
+from steerfuse.data.dataset import read_manifest
 from steerfuse.errors import SteerfuseError
 from steerfuse.export.parity import parity
 from steerfuse.models import prediction_only
+from steerfuse.preprocess.events import EventFrameSpec
 from steerfuse.preprocess.normalise import NormStats, normalise_pair
 from steerfuse.runtime.metadata import KEY_PREPROCESSING, read_metadata
 from steerfuse.training.checkpoint import load_trained
 
 # builds on the shared trained-and-exported workspace (about a minute, once per session)
 pytestmark = pytest.mark.slow
+
+
+def manifest_spec(manifest: dict) -> EventFrameSpec:
+    """The event-frame layout as the manifest states it (read here, not by the contract)."""
+    ev, res = manifest["events"], manifest["resolution"]
+    return EventFrameSpec(
+        res["sensor_width"],
+        res["sensor_height"],
+        res["downscale"],
+        ev["representation"],
+        ev["time_bins"],
+        ev["dtype"],
+    )
 
 
 def _props(path: Path) -> dict[str, str]:
@@ -77,7 +91,7 @@ def test_metadata_carries_versions_inputs_and_the_datasets_preprocessing(workspa
 
     pre = read_metadata(props, source="test")
     manifest = read_manifest(workspace.dataset)
-    assert pre.event_spec == spec_from_manifest(manifest)
+    assert pre.event_spec == manifest_spec(manifest)
     train_seq = next(s for s in manifest["sequences"] if s["role"] == "train")
     assert pre.camera["K"] == train_seq["calibration"]["K"]
     assert pre.camera["R_lidar_to_optical"] == train_seq["calibration"]["R_lidar_to_optical"]
@@ -276,6 +290,7 @@ def test_a_dataset_changed_since_training_is_refused(workspace, tmp_path: Path, 
 def test_weights_beyond_one_protobuf_file_are_refused_before_writing(
     tmp_path: Path, monkeypatch
 ) -> None:
+
     from steerfuse.export import onnx_file
 
     class Tiny(torch.nn.Module):

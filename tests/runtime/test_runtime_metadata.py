@@ -17,7 +17,8 @@ from steerfuse.runtime.metadata import (
 )
 
 
-def record(**changes) -> Preprocessing:
+def raw(**changes) -> dict:
+    """A model's preprocessing record as JSON holds it (`changes`: group__key=value)."""
     base = {
         "resolution": {
             "width": 43,
@@ -61,7 +62,11 @@ def record(**changes) -> Preprocessing:
     for path, value in changes.items():
         group, key = path.split("__")
         base[group][key] = value
-    return Preprocessing(**base)
+    return base
+
+
+def record(**changes) -> Preprocessing:
+    return Preprocessing.from_record(raw(**changes))
 
 
 def props(pre: Preprocessing) -> dict[str, str]:
@@ -125,7 +130,7 @@ def test_foreign_or_broken_metadata_is_refused(metadata: dict, fragment: str) ->
     ],
 )
 def test_inconsistent_records_are_refused(changes: dict, fragment: str) -> None:
-    text = record(**changes).to_json()
+    text = json.dumps({"schema": 1, **raw(**changes)})
     with pytest.raises(
         SteerfuseError, match=f"m.onnx: inconsistent preprocessing metadata: .*{fragment}"
     ):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -10,7 +11,7 @@ import onnx
 import onnxruntime as ort
 import pytest
 
-from steerfuse.data.dataset import read_manifest, spec_from_manifest
+from steerfuse.data.dataset import read_manifest
 from steerfuse.errors import SteerfuseError
 from steerfuse.preprocess.depth import (
     CameraModel,
@@ -19,7 +20,7 @@ from steerfuse.preprocess.depth import (
     depth_image,
     depth_to_float,
 )
-from steerfuse.preprocess.events import event_frame, frame_to_float
+from steerfuse.preprocess.events import EventFrameSpec, event_frame, frame_to_float
 from steerfuse.preprocess.normalise import NormStats, normalise_pair
 from steerfuse.runtime.bench import corridor_scan
 from steerfuse.runtime.metadata import KEY_PREPROCESSING, Preprocessing
@@ -29,6 +30,19 @@ from steerfuse.runtime.runner import SteeringRunner
 pytestmark = pytest.mark.slow
 
 NS = 1_000_000_000
+
+
+def manifest_spec(manifest: dict) -> EventFrameSpec:
+    """The event-frame layout as the manifest states it (read here, not by the contract)."""
+    ev, res = manifest["events"], manifest["resolution"]
+    return EventFrameSpec(
+        res["sensor_width"],
+        res["sensor_height"],
+        res["downscale"],
+        ev["representation"],
+        ev["time_bins"],
+        ev["dtype"],
+    )
 
 
 @pytest.fixture(scope="module")
@@ -51,7 +65,7 @@ def test_predict_is_the_datasets_preprocessing_and_the_bare_model(workspace, run
     manifest = read_manifest(workspace.dataset)
     seq = manifest["sequences"][0]
     cal, sc = seq["calibration"], seq["scan"]
-    spec = spec_from_manifest(manifest)
+    spec = manifest_spec(manifest)
     cam = CameraModel(
         cal["width"], cal["height"], np.asarray(cal["K"]), np.asarray(cal["D"]),
         np.asarray(cal["R_lidar_to_optical"]), np.asarray(cal["t_lidar_to_optical"]),
@@ -228,12 +242,11 @@ def test_metadata_that_contradicts_the_model_is_refused(workspace, runner, tmp_p
     ):
         SteeringRunner(wrong)
     # a pipeline set up differently from the model (here: another LiDAR range) is refused
-    expect = Preprocessing(**{k: v for k, v in pre.items() if k != "schema"})
-    expect = Preprocessing(**{**expect.__dict__, "depth": dict(expect.depth, max_range_m=8.0)})
+    expect = dataclasses.replace(Preprocessing.from_record(pre), max_range_m=8.0)
     with pytest.raises(
         SteerfuseError,
         match=r"preprocessing does not match the model's: depth\.max_range_m: model 10\.0, given 8\.0",
     ):
         SteeringRunner(workspace.onnx, expect=expect)
-    same = Preprocessing(**{k: v for k, v in pre.items() if k != "schema"})
+    same = Preprocessing.from_record(pre)
     assert SteeringRunner(workspace.onnx, expect=same).preprocessing == runner.preprocessing

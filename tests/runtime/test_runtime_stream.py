@@ -65,7 +65,7 @@ def test_every_pair_is_the_runners_own_prediction_closed_by_the_event_stream(run
         # closed by the first packet past the window's end, not by the 50 ms timeout
         first_past = min(c for c, kind, i in timeline if kind == "events" and c > stamps[k + 1])
         assert at == first_past < stamps[k + 1] + 50 * MS
-    assert core.buffer.late == 0 and core.stops == 0
+    assert core.late_events == 0 and core.stops == 0
 
 
 def test_a_window_closes_after_the_horizon_when_no_event_passes_its_end(runner) -> None:
@@ -153,4 +153,4 @@ def test_behind_only_the_newest_pair_is_predicted_and_the_rest_counted(runner) -
     assert [c.pair for c in every] == [0, 1, 2, 3] and cores[0].skipped == 0
     assert [c.pair for c in newest] == [3] and cores[1].skipped == 3
     assert newest[0].steering_deg == pytest.approx(every[-1].steering_deg, abs=1e-6)
-    assert newest[0].events == every[-1].events and cores[1].buffer.pending == len(packets[4][3])
+    assert newest[0].events == every[-1].events and cores[1].waiting_events == len(packets[4][3])

@@ -185,8 +185,8 @@ def run_fast_path(
     """
     from steerfuse.bags.integrity import EventChecks, EventStream
     from steerfuse.bags.reader import open_bag
-    from steerfuse.data.windows import WindowSplitter
     from steerfuse.preprocess.events import EventFrameSpec
+    from steerfuse.preprocess.pairing import WindowSplitter
 
     n = len(scans) - 1
     lo, hi = share if share is not None else (0, n)

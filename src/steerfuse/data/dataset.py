@@ -18,8 +18,9 @@ import numpy as np
 from steerfuse.data.splits import SPLITS
 from steerfuse.data.storage import FORMAT, FORMAT_VERSION, MANIFEST
 from steerfuse.errors import SteerfuseError
-from steerfuse.preprocess.depth import CameraModel, DepthSpec, ScanGeometry, depth_to_float
-from steerfuse.preprocess.events import EventFrameSpec, frame_to_float
+from steerfuse.preprocess.contract import ContractError, Preprocessing
+from steerfuse.preprocess.depth import depth_to_float
+from steerfuse.preprocess.events import frame_to_float
 
 
 def read_manifest(path: str | Path) -> dict[str, Any]:
@@ -41,51 +42,14 @@ def read_manifest(path: str | Path) -> dict[str, Any]:
     return manifest
 
 
-def spec_from_manifest(manifest: dict[str, Any]) -> EventFrameSpec:
-    """The event-frame layout a dataset was written with (what the runtime must reproduce)."""
-    ev, res = manifest["events"], manifest["resolution"]
-    return EventFrameSpec(
-        width=res["sensor_width"],
-        height=res["sensor_height"],
-        downscale=res["downscale"],
-        representation=ev["representation"],
-        time_bins=ev["time_bins"],
-        dtype=ev["dtype"],
-    )
-
-
-def depth_spec_from_manifest(manifest: dict[str, Any]) -> DepthSpec:
-    """The depth-map layout a dataset was written with."""
-    res, dp = manifest["resolution"], manifest["depth"]
-    return DepthSpec(
-        width=res["width"],
-        height=res["height"],
-        downscale=res["downscale"],
-        max_range_m=dp["max_range_m"],
-        min_depth_m=dp["min_depth_m"],
-        fov_margin=dp["fov_margin"],
-        bev_range_m=dp["bev_range_m"],
-    )
-
-
-def camera_from_sequence(entry: dict[str, Any]) -> CameraModel:
-    """The camera (K, D, nominal LiDAR → optical pose) a bag's depth maps were projected with."""
-    cal = entry["calibration"]
-    return CameraModel(
-        width=cal["width"],
-        height=cal["height"],
-        K=np.asarray(cal["K"], np.float64),
-        D=np.asarray(cal["D"], np.float64),
-        R=np.asarray(cal["R_lidar_to_optical"], np.float64),
-        t=np.asarray(cal["t_lidar_to_optical"], np.float64),
-    )
-
-
-def scan_geometry_from_sequence(entry: dict[str, Any]) -> ScanGeometry:
-    scan = entry["scan"]
-    return ScanGeometry(
-        scan["angle_min"], scan["angle_increment"], scan["range_min"], scan["range_max"]
-    )
+def manifest_contract(
+    manifest: dict[str, Any], *, sequence: str | None = None, file: str | None = None
+) -> Preprocessing:
+    """The preprocessing contract a dataset was written with (for one of its sequences)."""
+    try:
+        return Preprocessing.from_manifest(manifest, sequence=sequence)
+    except ContractError as exc:
+        raise SteerfuseError(f"manifest: {exc}", file=file) from None
 
 
 class PairDataset:
@@ -113,7 +77,10 @@ class PairDataset:
         except (OSError, ValueError) as exc:
             raise SteerfuseError(f"damaged split {split!r} ({exc})", file=str(self.root)) from None
         self.sequence_names = [s["name"] for s in self.manifest["sequences"]]
-        self.spec = spec_from_manifest(self.manifest)
+        # the contract of the first training sequence; each sequence's: `sequence_contract`
+        self.contract = manifest_contract(self.manifest, file=str(self.root / MANIFEST))
+        self.spec = self.contract.event_spec
+        self._contracts: dict[int, Preprocessing] = {}
         self.channels = self.spec.channel_names
         self._events: np.ndarray | None = None
         self._depth: np.ndarray | None = None
@@ -153,6 +120,15 @@ class PairDataset:
 
     def sequence_info(self, i: int) -> dict[str, Any]:
         return self.manifest["sequences"][int(self.sequence_index[i])]
+
+    def sequence_contract(self, sequence: int) -> Preprocessing:
+        """The contract of sequence number `sequence` (its own calibration and scan layout)."""
+        pre = self._contracts.get(sequence)
+        if pre is None:
+            name = self.manifest["sequences"][sequence]["name"]
+            pre = manifest_contract(self.manifest, sequence=name, file=str(self.root / MANIFEST))
+            self._contracts[sequence] = pre
+        return pre
 
     def __getitem__(self, i: int) -> dict[str, Any]:
         n = len(self)

@@ -3,8 +3,9 @@
 Pass 1 (`plan.plan_bag`) reads everything but the events and decides the pairs, their
 targets and splits, so every fatal problem of every bag surfaces before the long pass.
 Pass 2 streams scans and events in bag order: each scan becomes its depth map, each event
-packet is decoded from raw bytes and split into windows (`windows.WindowSplitter`), and a
-pair is written as soon as its window is closed and both depth maps exist. With
+packet is decoded from raw bytes (`source.BagFeed`) and split into windows by the one pairer
+(`preprocess.pairing.ScanPairer`), and a pair is written as soon as its window is closed and
+both depth maps exist. With
 `extract.workers` > 1 each bag is cut into contiguous shares of pairs streamed by separate
 processes (each reads its stretch of bag time) writing disjoint rows of the same files.
 Output goes to a temporary folder renamed at the end (`atomic_path`): a failure leaves
@@ -30,19 +31,17 @@ import numpy as np
 
 from steerfuse import __version__
 from steerfuse.atomic import atomic_path
-from steerfuse.bags import types as T
-from steerfuse.bags.event_packet import EventPacketError
-from steerfuse.bags.events import EventDecodeError, Events
-from steerfuse.bags.integrity import EventChecks, EventStream, Violations
+from steerfuse.bags.integrity import Violations
 from steerfuse.bags.reader import open_bag
 from steerfuse.config import Params
 from steerfuse.data.plan import BagPlan, plan_bag
+from steerfuse.data.source import BagFeed
 from steerfuse.data.splits import SPLITS, BagSplit, split_bag
 from steerfuse.data.storage import FORMAT, FORMAT_VERSION, MANIFEST, RANGES_DTYPE, SplitWriter
-from steerfuse.data.windows import WindowCounters, WindowSplitter
 from steerfuse.errors import SteerfuseError
-from steerfuse.preprocess.depth import DepthSpec, scan_depth, valid_returns
-from steerfuse.preprocess.events import EventFrameSpec
+from steerfuse.preprocess.contract import Preprocessing
+from steerfuse.preprocess.depth import scan_depth, valid_returns
+from steerfuse.preprocess.pairing import Pair, ScanPairer, WindowCounters, WindowSplitter
 
 log = logging.getLogger(__name__)
 
@@ -98,59 +97,6 @@ def bag_digest(path: Path) -> str:
             while chunk := fh.read(1 << 20):
                 h.update(chunk)
     return h.hexdigest()
-
-
-def frame_spec(params: Params, width: int, height: int) -> EventFrameSpec:
-    ev = params.extract.events
-    return EventFrameSpec(
-        width=width,
-        height=height,
-        downscale=params.extract.downscale,
-        representation=ev.representation,
-        time_bins=ev.time_bins,
-        dtype=ev.dtype,
-    )
-
-
-def depth_spec(params: Params, spec: EventFrameSpec) -> DepthSpec:
-    d = params.extract.depth
-    return DepthSpec(
-        width=spec.out_width,
-        height=spec.out_height,
-        downscale=spec.downscale,
-        max_range_m=d.max_range_m,
-        min_depth_m=d.min_depth_m,
-        fov_margin=d.fov_margin,
-        bev_range_m=d.bev_range_m,
-    )
-
-
-class EventSource:
-    """Raw event message → checked `Events` in monotone time, for either event message type.
-
-    A thin front of `steerfuse.bags.integrity.EventStream` (the car's replay uses it too).
-    """
-
-    def __init__(self, plan: BagPlan) -> None:
-        self.msgtype = plan.topics.types["events"]
-        self.flavour = plan.flavour
-        checks = plan.event_checks
-        if checks is None:  # a plan built by hand: the sensor size, no clock offset
-            checks = EventChecks(plan.camera.width, plan.camera.height, 100_000_000)
-        self.stream = EventStream(
-            self.msgtype, plan.flavour, checks, topic=plan.topics.roles["events"] or ""
-        )
-
-    def decode(self, raw: bytes, bag_time_ns: int | None = None, *, count: bool = True) -> Events:
-        return self.stream.decode(raw, bag_time_ns, count=count)
-
-    @property
-    def violations(self) -> Violations:
-        return self.stream.violations
-
-    @property
-    def rejected(self) -> int:
-        return self.stream.rejected
 
 
 def check_violations(
@@ -213,9 +159,9 @@ def _plan_all(inputs: list[BagInput], params: Params) -> list[BagPlan]:
     return plans
 
 
-def _sequence_entry(plan: BagPlan, inp: BagInput, split: BagSplit) -> dict[str, Any]:
-    cam = plan.camera
-    g = plan.scan_geometry
+def _sequence_entry(
+    plan: BagPlan, inp: BagInput, split: BagSplit, params: Params
+) -> dict[str, Any]:
     return {
         "name": plan.name,
         "bag": str(inp.path),
@@ -227,22 +173,7 @@ def _sequence_entry(plan: BagPlan, inp: BagInput, split: BagSplit) -> dict[str, 
         "steering_source": plan.topics.steering,
         "speed_source": plan.speed_source,
         "notes": plan.notes,
-        "calibration": {
-            "source": plan.calibration_source,
-            "width": cam.width,
-            "height": cam.height,
-            "K": np.asarray(cam.K).tolist(),
-            "D": np.asarray(cam.D).tolist(),
-            "R_lidar_to_optical": np.asarray(cam.R).tolist(),
-            "t_lidar_to_optical": np.asarray(cam.t).tolist(),
-        },
-        "scan": {
-            "angle_min": g.angle_min,
-            "angle_increment": g.angle_increment,
-            "range_min": g.range_min,
-            "range_max": g.range_max,
-            "beams": plan.beams,
-        },
+        **plan.preprocessing(params.extract).sequence_groups(),  # calibration, scan
         "counts": dict(plan.counts),
         "pairs": {s: len(split.of(s)) for s in SPLITS},
         "dropped": {
@@ -275,148 +206,111 @@ def _shares(plan: BagPlan, b: int, dest: dict[int, tuple[str, int]], workers: in
     ]
 
 
-def _scan_index(plan: BagPlan, msg: Any, time_ns: int, topic: str) -> int:
-    """Which scan of the first pass this is (by stamp: a share starts mid-bag)."""
-    stamp = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
-    stamp = stamp or time_ns
-    j = int(np.searchsorted(plan.scan_stamps, stamp))
-    if j >= len(plan.scan_stamps) or plan.scan_stamps[j] != stamp:
-        raise SteerfuseError(
-            "scan not seen in the first pass (bag changed?)",
-            file=plan.path,
-            topic=topic,
-            time_ns=time_ns,
-        )
-    return j
+@dataclass
+class _DepthStats:
+    """What a share's scans held: beams, bad beams, empty depth maps; windows' emptiness."""
+
+    nonfinite_beams: int = 0
+    out_of_range_beams: int = 0
+    beams: int = 0
+    empty_depth_maps: int = 0
+    empty_windows: int = 0
+    saturated_values: int = 0
+    max_open_windows: int = 0
+
+    def scan(self, ranges: np.ndarray, img: np.ndarray, pre: Preprocessing) -> None:
+        finite = np.isfinite(ranges)
+        ok = valid_returns(ranges, pre.scan_geometry, pre.max_range_m)
+        self.beams += len(ranges)
+        self.nonfinite_beams += int(len(ranges) - finite.sum())
+        self.out_of_range_beams += int(finite.sum() - ok.sum())
+        self.empty_depth_maps += not img.any()
+
+
+def _share_pairer(plan: BagPlan, share: _Share, pre: Preprocessing, horizon: int) -> ScanPairer:
+    """The one pairer over the share's windows (the bag's stamps known from the first pass)."""
+    wanted = np.zeros(plan.n_pairs, bool)
+    wanted[list(share.dest)] = True
+    splitter = WindowSplitter(
+        bounds=plan.scan_stamps,
+        wanted=wanted,
+        spec=pre.event_spec,
+        horizon_ns=horizon,
+        clock_offset_ns=plan.clock_offset_ns,
+        owned=(share.lo, share.hi),
+    )
+    return ScanPairer(splitter)
+
+
+def _share_span(plan: BagPlan, share: _Share, horizon: int) -> dict[str, int | None]:
+    """The share's stretch of bag time: what it reads (with a margin for the topics'
+    different latencies) and the part whose violations it counts."""
+    offset, n = plan.clock_offset_ns, plan.n_pairs
+    lo = None if share.lo == 0 else int(plan.scan_stamps[share.lo]) + offset
+    hi = None if share.hi >= n else int(plan.scan_stamps[share.hi]) + offset
+    margin = horizon + 1_000_000_000
+    return {
+        "own_lo": lo,
+        "own_hi": hi,
+        "start": None if lo is None else lo - margin,
+        "stop": None if hi is None else hi + margin,
+    }
 
 
 def _stream_share(
     plan: BagPlan,
     share: _Share,
     folder: Path,
-    spec: EventFrameSpec,
-    dspec: DepthSpec,
+    pre: Preprocessing,
     params: Params,
 ) -> dict[str, Any]:
     """Pass 2 over one share of a bag: write its pairs; returns counters and written rows."""
-    ex = params.extract
-    horizon = round(ex.pairing.reorder_horizon_s * 1e9)
-    wanted = np.zeros(plan.n_pairs, bool)
-    wanted[list(share.dest)] = True
-    splitter = WindowSplitter(
-        bounds=plan.scan_stamps,
-        wanted=wanted,
-        spec=spec,
-        horizon_ns=horizon,
-        clock_offset_ns=plan.clock_offset_ns,
-        owned=(share.lo, share.hi),
-    )
-    needed = np.zeros(len(plan.scan_stamps), bool)
-    needed[:-1] |= wanted
-    needed[1:] |= wanted
-    scan_topic = plan.topics.roles["scan"]
-    ev_topic = plan.topics.roles["events"]
-    assert scan_topic is not None and ev_topic is not None
-    source = EventSource(plan)
-    stats = {
-        "nonfinite_beams": 0,
-        "out_of_range_beams": 0,
-        "beams": 0,
-        "empty_depth_maps": 0,
-        "empty_windows": 0,
-        "saturated_values": 0,
-        "max_open_windows": 0,
-    }
+    horizon = round(params.extract.pairing.reorder_horizon_s * 1e9)
+    pairer = _share_pairer(plan, share, pre, horizon)
+    span = _share_span(plan, share, horizon)
+    feed = BagFeed(plan, pre.event_spec, owned=(span["own_lo"], span["own_hi"]))
+    stats = _DepthStats()
     writers = {s: SplitWriter.attach(folder / s) for s in {d[0] for d in share.dest.values()}}
-    depth: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-    ready: dict[int, Any] = {}
 
-    def emit() -> None:
-        for k in sorted(ready):
-            if k not in depth or k + 1 not in depth:
-                return
-            cw = ready.pop(k)
-            split, row = share.dest[k]
-            d0, r0 = depth[k]
-            d1, r1 = depth[k + 1]
-            writers[split].write(row, cw.frame, np.stack([d0, d1]), np.stack([r0, r1]))
-            stats["empty_windows"] += cw.n_events == 0
-            stats["saturated_values"] += cw.saturated
-            for old in [s for s in depth if s <= k]:
-                del depth[old]
+    def write(pairs: list[Pair]) -> None:
+        for pair in pairs:
+            split, row = share.dest[pair.k]
+            (d0, r0), (d1, r1) = pair.first, pair.second
+            writers[split].write(row, pair.frame, np.stack([d0, d1]), np.stack([r0, r1]))
+            stats.empty_windows += pair.n_events == 0
+            stats.saturated_values += pair.saturated
 
-    def scan(bag: Any, topic: str, time_ns: int, raw: bytes) -> None:
-        msg = bag.deserialize(raw, T.LASER_SCAN, topic=topic, time_ns=time_ns)
-        j = _scan_index(plan, msg, time_ns, topic)
-        if not needed[j] or j in depth:
+    def scan(j: int, msg: Any) -> None:
+        if not pairer.needs(j) or pairer.has_scan(j):
             return
         r = np.asarray(msg.ranges, np.float32)
-        img = scan_depth(r, plan.scan_geometry, plan.camera, dspec, ex.depth.view)
-        depth[j] = (img, r)  # stored as is: re-projection must reproduce `img` exactly
+        img = scan_depth(r, pre.scan_geometry, pre.camera_model, pre.depth_spec, pre.view)
+        pairer.add_scan(j, (img, r))  # ranges as is: re-projection must reproduce `img`
         if share.lo <= j < share.hi or j == share.hi == plan.n_pairs:  # border scans: once
-            finite = np.isfinite(r)
-            ok = valid_returns(r, plan.scan_geometry, ex.depth.max_range_m)
-            stats["beams"] += len(r)
-            stats["nonfinite_beams"] += int(len(r) - finite.sum())
-            stats["out_of_range_beams"] += int(finite.sum() - ok.sum())
-            stats["empty_depth_maps"] += not img.any()
+            stats.scan(r, img, pre)
 
-    # violations are counted by the share whose stretch of bag time holds the message
-    own_lo = None if share.lo == 0 else int(plan.scan_stamps[share.lo]) + plan.clock_offset_ns
-    own_hi = (
-        None if share.hi >= plan.n_pairs else int(plan.scan_stamps[share.hi]) + plan.clock_offset_ns
-    )
-
-    def events(topic: str, time_ns: int, raw: bytes) -> None:
-        mine = (own_lo is None or time_ns >= own_lo) and (own_hi is None or time_ns < own_hi)
-        try:
-            ev = source.decode(raw, time_ns, count=mine)
-        except (EventDecodeError, EventPacketError) as exc:
-            raise SteerfuseError(str(exc), file=plan.path, topic=topic, time_ns=time_ns) from None
-        if ev.width and ev.height and (ev.width, ev.height) != (spec.width, spec.height):
-            raise SteerfuseError(
-                f"event packet is {ev.width}x{ev.height}, the camera {spec.width}x{spec.height}",
-                file=plan.path,
-                topic=topic,
-                time_ns=time_ns,
-            )
-        splitter.add(ev)
-        stats["max_open_windows"] = max(stats["max_open_windows"], splitter.open_windows)
-
-    # the share's stretch of bag time, with a margin for the topics' different latencies
-    margin = horizon + 1_000_000_000
-    offset = plan.clock_offset_ns
-    start = None if share.lo == 0 else int(plan.scan_stamps[share.lo]) + offset - margin
-    stop = None if share.hi >= plan.n_pairs else int(plan.scan_stamps[share.hi]) + offset + margin
     try:
         with open_bag(plan.path) as bag:
-            for topic, time_ns, raw in bag.messages([scan_topic, ev_topic], start, stop):
-                if topic == scan_topic:
-                    scan(bag, topic, time_ns, raw)
+            for time_ns, j, item in feed.messages(bag, span["start"], span["stop"]):
+                if j >= 0:
+                    scan(j, item)
                 else:
-                    events(topic, time_ns, raw)
-                for cw in splitter.close_until(time_ns):
-                    ready[cw.k] = cw
-                emit()
-        for cw in splitter.close_all():
-            ready[cw.k] = cw
-        emit()
+                    pairer.add_events(item)
+                    open_now = pairer.splitter.open_windows
+                    stats.max_open_windows = max(stats.max_open_windows, open_now)
+                write(pairer.poll(time_ns))
+        write(pairer.finish())
         rows = {s: w.written_rows() for s, w in writers.items()}
     finally:
         for w in writers.values():
             w.close()
-    if ready:
-        raise SteerfuseError(
-            f"{len(ready)} pairs lack a scan in the second pass (bag changed?)",
-            file=plan.path,
-            topic=scan_topic,
-        )
-    splitter.counters.rejected += source.rejected
+    feed.check_paired(pairer.unpaired)
+    pairer.counters.rejected += feed.source.rejected
     return {
-        "depth": stats,
-        "events": splitter.counters,
+        "depth": dataclasses.asdict(stats),
+        "events": pairer.counters,
         "rows": rows,
-        "violations": source.violations.as_dict(),
+        "violations": feed.source.violations.as_dict(),
     }
 
 
@@ -526,8 +420,8 @@ def extract_dataset(
     started = time.perf_counter()
     plans = _plan_all(inputs, params)
     ex = params.extract
-    spec = frame_spec(params, plans[0].camera.width, plans[0].camera.height)
-    dspec = depth_spec(params, spec)
+    pres = [p.preprocessing(ex) for p in plans]  # one resolution (checked), own calibration
+    spec = pres[0].event_spec
     beams = max(p.beams for p in plans)
 
     # rows of every split, bag after bag
@@ -548,7 +442,8 @@ def extract_dataset(
         dests.append(dest)
 
     sequences = [
-        _sequence_entry(p, inp, bs) for p, inp, bs in zip(plans, inputs, splits, strict=True)
+        _sequence_entry(p, inp, bs, params)
+        for p, inp, bs in zip(plans, inputs, splits, strict=True)
     ]
     workers = max(1, min(ex.workers, os.cpu_count() or 1))
     try:
@@ -571,7 +466,7 @@ def extract_dataset(
                 sh for b, plan in enumerate(plans) for sh in _shares(plan, b, dests[b], workers)
             ]
             reports = _run_shares(
-                [(plans[sh.bag], sh, tmp, spec, dspec, params) for sh in shares], workers, on_share
+                [(plans[sh.bag], sh, tmp, pres[sh.bag], params) for sh in shares], workers, on_share
             )
             written: dict[str, list[np.ndarray]] = {s: [] for s in SPLITS}
             for b, plan in enumerate(plans):
@@ -596,17 +491,44 @@ def extract_dataset(
                     pair=np.concatenate([ks for _, ks in idx]),
                     written=np.concatenate([np.zeros(0, np.int64), *written[s]]),
                 )
-            manifest = _manifest(params, spec, dspec, beams, sequences, offset, started)
+            manifest = _manifest(params, pres[0], beams, sequences, offset, started)
             (tmp / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n")
     except OSError as exc:
         raise SteerfuseError(f"cannot write dataset ({exc.strerror})", file=str(out)) from None
     return manifest
 
 
+def manifest_groups(pre: Preprocessing) -> dict[str, dict[str, Any]]:
+    """The contract's dataset-wide groups as a manifest holds them, with what they mean."""
+    spec = pre.event_spec
+    record = pre.to_record()
+    depth = dict(record["depth"])
+    return {
+        "resolution": {
+            **record["resolution"],
+            "partial_last_block": spec.width % spec.downscale != 0
+            or spec.height % spec.downscale != 0,
+        },
+        "events": {
+            **record["events"],
+            "channels": list(spec.channel_names),
+            "scale": list(spec.channel_scale),
+            "window": "t_k <= event time < t_k+1 (scan header stamps)",
+        },
+        "depth": {
+            "view": depth.pop("view"),
+            "dtype": "uint8",
+            "encoding": "0 = no return; else 1 + round(254 * (1 - min(d, max_range_m) / max_range_m)), d = camera depth (camera view) or range (bev)",
+            "scale": 1.0 / 255,
+            **depth,
+            "pose": "nominal calibration.camera_in_lidar",
+        },
+    }
+
+
 def _manifest(
     params: Params,
-    spec: EventFrameSpec,
-    dspec: DepthSpec,
+    pre: Preprocessing,
     beams: int,
     sequences: list[dict[str, Any]],
     counts: dict[str, int],
@@ -619,34 +541,7 @@ def _manifest(
         "steerfuse_version": __version__,
         "created_utc": datetime.now(UTC).isoformat(timespec="seconds"),
         "extract_seconds": round(time.perf_counter() - started, 3),
-        "resolution": {
-            "width": spec.out_width,
-            "height": spec.out_height,
-            "sensor_width": spec.width,
-            "sensor_height": spec.height,
-            "downscale": spec.downscale,
-            "partial_last_block": spec.width % spec.downscale != 0
-            or spec.height % spec.downscale != 0,
-        },
-        "events": {
-            "representation": spec.representation,
-            "time_bins": spec.time_bins,
-            "dtype": spec.dtype,
-            "channels": list(spec.channel_names),
-            "scale": list(spec.channel_scale),
-            "window": "t_k <= event time < t_k+1 (scan header stamps)",
-        },
-        "depth": {
-            "view": ex.depth.view,
-            "dtype": "uint8",
-            "encoding": "0 = no return; else 1 + round(254 * (1 - min(d, max_range_m) / max_range_m)), d = camera depth (camera view) or range (bev)",
-            "scale": 1.0 / 255,
-            "max_range_m": dspec.max_range_m,
-            "min_depth_m": dspec.min_depth_m,
-            "fov_margin": dspec.fov_margin,
-            "bev_range_m": dspec.bev_range_m,
-            "pose": "nominal calibration.camera_in_lidar",
-        },
+        **manifest_groups(pre),  # resolution, events, depth
         "ranges": {"dtype": RANGES_DTYPE, "beams": beams, "padding": "NaN"},
         "target": {"unit": "deg", "sign": "positive = left", "at": "stamp of the second scan"},
         "splits": {

@@ -29,13 +29,7 @@ from typing import Any
 import numpy as np
 
 from steerfuse.config.robustness import RobustnessParams
-from steerfuse.data.dataset import (
-    PairDataset,
-    camera_from_sequence,
-    depth_spec_from_manifest,
-    open_dataset,
-    scan_geometry_from_sequence,
-)
+from steerfuse.data.dataset import PairDataset, open_dataset
 from steerfuse.errors import SteerfuseError
 from steerfuse.preprocess.depth import CameraModel, depth_to_float, scan_depth
 from steerfuse.preprocess.geometry import moved_pose
@@ -192,7 +186,7 @@ class PerturbedDataset:
                 file=str(base.root),
             )
         self.view = view
-        self.depth_spec = depth_spec_from_manifest(m)
+        self.depth_spec = base.contract.depth_spec
         self._cameras: dict[int, CameraModel] = {}
 
     # the base split's description, for code that takes either
@@ -230,8 +224,7 @@ class PerturbedDataset:
     def _camera(self, sequence: int) -> CameraModel:
         cam = self._cameras.get(sequence)
         if cam is None:
-            entry = self.base.manifest["sequences"][sequence]
-            cam = self.perturbation.camera(camera_from_sequence(entry))
+            cam = self.perturbation.camera(self.base.sequence_contract(sequence).camera_model)
             self._cameras[sequence] = cam
         return cam
 
@@ -264,9 +257,9 @@ class PerturbedDataset:
         """uint8 (2, H, W): pair i's depth maps in the stored encoding, perturbed."""
         if not self.perturbation.reprojects:
             return self.base.raw(i)[1]
-        entry = self.base.sequence_info(i)
-        scan = scan_geometry_from_sequence(entry)
-        cam = self._camera(int(self.base.sequence_index[i]))
+        seq = int(self.base.sequence_index[i])
+        scan = self.base.sequence_contract(seq).scan_geometry
+        cam = self._camera(seq)
         ranges = self.scan_ranges(i)
         return np.stack([scan_depth(r, scan, cam, self.depth_spec, self.view) for r in ranges])
 

@@ -24,10 +24,12 @@ from steerfuse.bags.events import EventDecodeError, decode_event_array
 from steerfuse.bags.integrity import EventChecks, Violations
 from steerfuse.bags.reader import Bag
 from steerfuse.config import Params
+from steerfuse.config.extract import ExtractParams
 from steerfuse.data.cleansing import active_span, idle_masks
 from steerfuse.data.targets import ackermann_to_deg, nearest, servo_to_deg
 from steerfuse.data.topics import ResolvedTopics, resolve_topics
 from steerfuse.errors import SteerfuseError
+from steerfuse.preprocess.contract import Preprocessing
 from steerfuse.preprocess.depth import CameraModel, ScanGeometry
 from steerfuse.preprocess.geometry import camera_matrix, lidar_to_optical
 
@@ -61,6 +63,16 @@ class BagPlan:
     @property
     def n_pairs(self) -> int:
         return len(self.scan_stamps) - 1
+
+    def preprocessing(self, extract: ExtractParams) -> Preprocessing:
+        """The contract `extract` makes of this bag's sensors (no normalisation yet)."""
+        return Preprocessing.from_params(
+            extract,
+            self.camera,
+            self.scan_geometry,
+            self.beams,
+            calibration_source=self.calibration_source,
+        )
 
 
 def _note(notes: list[str], path: str, text: str) -> None:

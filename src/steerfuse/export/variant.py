@@ -225,14 +225,13 @@ def export_variant(
     manifest = read_manifest(data.path)
     stats = trained.stats
     try:
-        pre = preprocessing_from_manifest(manifest, stats)
+        pre = preprocessing_from_manifest(manifest, stats, source=str(data.path / "manifest.json"))
         notes = calibration_notes(manifest, pre)
     except (KeyError, TypeError, IndexError) as exc:
         raise SteerfuseError(
             f"the dataset manifest lacks {exc} (extracted by an older steerfuse?)",
             file=str(data.path / "manifest.json"),
         ) from None
-    pre.validate(str(data.path / "manifest.json"))
     depth, events, used = parity_pairs(data.path, stats, ex.parity_pairs)
     trained_input = trained.summary.get("input") or {}
     for name, shape, want in (

@@ -246,7 +246,7 @@ def event_frame(
 ) -> np.ndarray:
     """The stored frame of the events with t_start_ns <= t < t_end_ns (others are ignored).
 
-    The car's runtime calls this on the events it buffered between its last two scans.
+    A reference: the pairer (`preprocess.pairing`) accumulates windows as events come.
     """
     acc = EventAccumulator(spec, t_start_ns, t_end_ns)
     acc.add(np.asarray(x), np.asarray(y), np.asarray(polarity), np.asarray(t_ns))

@@ -6,7 +6,8 @@ Never imports torch, Lightning, MLflow or onnx (a test enforces it). Public API:
   polarity, t_ns, t_start_ns, t_end_ns) -> degrees`; the steps `depth_map`, `event_frame`,
   `model_inputs`, `infer` for callers that keep state between scans.
 - `Preprocessing`, `read_metadata`: the model's metadata record (runtime/metadata.py).
-- `EventBuffer`: raw events held until their window is taken.
+- `steerfuse.preprocess.pairing.ScanPairer`: the one pairer of scans and event windows
+  (extraction's too).
 - `steerfuse.runtime.stream.SteeringCore`: the transport-free core (scans and event packets in,
   message by message with explicit times; steering or stop commands out; watchdog, latency)
   that `steerfuse run`, `steerfuse node` (ROS 1) and a closed-loop simulator share;
@@ -16,8 +17,7 @@ Never imports torch, Lightning, MLflow or onnx (a test enforces it). Public API:
 - `steerfuse.runtime.bench.benchmark(runner, ...)`: `steerfuse bench runtime`.
 """
 
-from steerfuse.runtime.buffer import EventBuffer
 from steerfuse.runtime.metadata import Preprocessing, read_metadata
 from steerfuse.runtime.runner import SteeringRunner, open_session
 
-__all__ = ["EventBuffer", "Preprocessing", "SteeringRunner", "open_session", "read_metadata"]
+__all__ = ["Preprocessing", "SteeringRunner", "open_session", "read_metadata"]

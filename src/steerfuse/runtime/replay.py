@@ -1,11 +1,12 @@
 """Replay a recording through the runner: predictions beside the recorded steering, and latency.
 
 The bag is read and paired by extraction's own code (`open_bag`, `plan_bag`: topics, scan
-stamps, cleansed pairs and their recorded steering; the event decoder). The runner then gets
-what the car would hand it: each scan's ranges as it arrives, and the raw events of each
-window [t_k, t_k+1), through the same transport-free core as the ROS node
-(`runtime/stream.py`). A window is taken once the bag clock is `pairing.reorder_horizon_s` past
-its end, as extraction closes it, so a replay sees exactly the pairs of the dataset.
+stamps, cleansed pairs and their recorded steering; `data.source.BagFeed`: the second pass's
+decoding; `preprocess.pairing`: the one pairer). The runner then gets what the car would hand
+it: each scan's ranges as it arrives, and each event packet, through the same transport-free
+core as the ROS node (`runtime/stream.py`). A window is closed once the bag clock is
+`pairing.reorder_horizon_s` past its end, as extraction closes it, so a replay sees exactly
+the pairs of the dataset.
 """
 
 from __future__ import annotations
@@ -18,15 +19,12 @@ from typing import Any
 
 import numpy as np
 
-from steerfuse.bags import types as T
-from steerfuse.bags.event_packet import EventPacketError
-from steerfuse.bags.events import EventDecodeError
 from steerfuse.bags.reader import open_bag
 from steerfuse.config import Params
-from steerfuse.data.extract import EventSource
 from steerfuse.data.plan import BagPlan, plan_bag
+from steerfuse.data.source import BagFeed
 from steerfuse.errors import SteerfuseError
-from steerfuse.preprocess.events import EventFrameSpec
+from steerfuse.preprocess.pairing import ScanPairer, WindowSplitter
 from steerfuse.runtime.accuracy import error_figures
 from steerfuse.runtime.metadata import Preprocessing
 from steerfuse.runtime.runner import SteeringRunner
@@ -92,53 +90,7 @@ def _close(a: Any, b: Any) -> bool:
 
 def params_preprocessing(params: Params, plan: BagPlan, model: Preprocessing) -> Preprocessing:
     """The preprocessing `params` would have given this bag (normalisation: the model's)."""
-    ex = params.extract
-    spec = EventFrameSpec(
-        width=plan.camera.width,
-        height=plan.camera.height,
-        downscale=ex.downscale,
-        representation=ex.events.representation,
-        time_bins=ex.events.time_bins,
-        dtype=ex.events.dtype,
-    )
-    d, g = ex.depth, plan.scan_geometry
-    return Preprocessing(
-        resolution={
-            "width": spec.out_width,
-            "height": spec.out_height,
-            "sensor_width": spec.width,
-            "sensor_height": spec.height,
-            "downscale": spec.downscale,
-        },
-        events={
-            "representation": spec.representation,
-            "time_bins": spec.time_bins,
-            "dtype": spec.dtype,
-        },
-        depth={
-            "view": d.view,
-            "max_range_m": d.max_range_m,
-            "min_depth_m": d.min_depth_m,
-            "fov_margin": d.fov_margin,
-            "bev_range_m": d.bev_range_m,
-        },
-        camera={
-            "width": plan.camera.width,
-            "height": plan.camera.height,
-            "K": np.asarray(plan.camera.K).tolist(),
-            "D": np.asarray(plan.camera.D).ravel().tolist(),
-            "R_lidar_to_optical": np.asarray(plan.camera.R).tolist(),
-            "t_lidar_to_optical": np.asarray(plan.camera.t).tolist(),
-        },
-        scan={
-            "angle_min": g.angle_min,
-            "angle_increment": g.angle_increment,
-            "range_min": g.range_min,
-            "range_max": g.range_max,
-            "beams": plan.beams,
-        },
-        normalisation=model.normalisation,
-    )
+    return plan.preprocessing(params.extract).with_stats(model.stats)
 
 
 def check_bag(runner: SteeringRunner, plan: BagPlan, params: Params, *, strict: bool) -> None:
@@ -166,6 +118,24 @@ def _percentile(values: list[float], q: float) -> float | None:
     return float(np.percentile(values, q)) if values else None
 
 
+def _replay_core(runner: SteeringRunner, plan: BagPlan, params: Params) -> SteeringCore:
+    """The runtime core with the one pairer over the bag's known scans and cleansed pairs: a
+    pair closes once the bag clock is `reorder_horizon_s` past its second scan, as extraction
+    closes it."""
+    wanted = np.zeros(plan.n_pairs, bool)
+    wanted[plan.kept] = True
+    horizon = round(params.extract.pairing.reorder_horizon_s * 1e9)
+    splitter = WindowSplitter(
+        bounds=plan.scan_stamps,
+        wanted=wanted,
+        spec=runner.preprocessing.event_spec,
+        horizon_ns=horizon,
+        clock_offset_ns=plan.clock_offset_ns,
+    )
+    horizon_s = params.extract.pairing.reorder_horizon_s
+    return SteeringCore(runner, horizon_s=horizon_s, pairer=ScanPairer(splitter))
+
+
 def replay_bag(
     runner: SteeringRunner, bag_path: str | Path, params: Params, *, strict: bool = False
 ) -> ReplayResult:
@@ -176,14 +146,9 @@ def replay_bag(
     with open_bag(path) as bag:
         plan = plan_bag(bag, name, "test", params)
         check_bag(runner, plan, params, strict=strict)
-        scan_topic, ev_topic = plan.topics.roles["scan"], plan.topics.roles["events"]
-        assert scan_topic is not None and ev_topic is not None
-        kept = [int(k) for k in plan.kept]
         stamps = plan.scan_stamps
-        source = EventSource(plan)
-        # the bag clock in the scans' clock is the core's clock: a pair closes once it is
-        # `reorder_horizon_s` past the pair's second stamp, as extraction closes it
-        core = SteeringCore(runner, horizon_s=params.extract.pairing.reorder_horizon_s, pairs=kept)
+        feed = BagFeed(plan, runner.preprocessing.event_spec, bag_time=False)
+        core = _replay_core(runner, plan, params)
         result = ReplayResult()
         model_ms: list[float] = []
         latency_ms: list[float] = []
@@ -206,32 +171,15 @@ def replay_bag(
                     }
                 )
 
-        j = -1
-        for topic, time_ns, raw in bag.messages([scan_topic, ev_topic]):
-            if topic == scan_topic:
-                j += 1
-                ranges = None
-                if core.needs_scan(j):
-                    msg = bag.deserialize(raw, T.LASER_SCAN, topic=topic, time_ns=time_ns)
-                    ranges = np.asarray(msg.ranges, np.float32)
+        for time_ns, j, item in feed.messages(bag):
+            if j >= 0:
+                ranges = np.asarray(item.ranges, np.float32) if core.needs_scan(j) else None
                 core.feed_scan(int(stamps[j]), ranges, int(stamps[j]))
             else:
-                try:
-                    ev = source.decode(raw)
-                except (EventDecodeError, EventPacketError) as exc:
-                    raise SteerfuseError(
-                        str(exc), file=str(path), topic=topic, time_ns=time_ns
-                    ) from None
-                core.feed_events(ev.x, ev.y, ev.polarity, ev.t_ns, time_ns - plan.clock_offset_ns)
-            emit(core.poll(time_ns - plan.clock_offset_ns))
+                core.feed_decoded(item, time_ns - plan.clock_offset_ns)
+            emit(core.poll(time_ns))  # the bag clock (the pairer knows its offset)
         emit(core.flush())
-        if len(result.rows) != len(kept):
-            missing = sorted(set(kept) - {r["pair"] for r in result.rows})
-            raise SteerfuseError(
-                f"pair {missing[0]} lacks a scan in the second pass (bag changed?)",
-                file=str(path),
-                topic=scan_topic,
-            )
+        feed.check_paired(core.pairer.unpaired)
 
     recorded = np.asarray([r["recorded_deg"] for r in result.rows])
     predicted = np.asarray([r["predicted_deg"] for r in result.rows])
@@ -249,7 +197,7 @@ def replay_bag(
         "latency_ms_p99": _percentile(latency_ms, 99),
         "model_ms_p50": _percentile(model_ms, 50),
         "end_to_end_fps": 1e3 / mean_latency if latency_ms else None,
-        "late_events": core.buffer.late,
+        "late_events": core.late_events,
         "notes": list(plan.notes),
         "seconds": round(time.perf_counter() - started, 3),
     }

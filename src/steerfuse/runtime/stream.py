@@ -5,12 +5,13 @@ closed-loop simulator: each hands it messages one at a time with explicit times 
 for commands; nothing here knows about ROS, files or threads.
 
 - Every scan is turned into its depth map as it arrives (the runner's own preprocessing).
-- The events of the window [stamp_k, stamp_k+1) of a scan pair are buffered
-  (`EventBuffer`); the pair closes once `horizon_s` has passed since scan k+1 arrived (the
-  extraction's rule, so a replay sees the dataset's windows), or, with `close_on_events`,
-  as soon as an event at or after stamp_k+1 has been received: the camera has passed the
-  window's end, so a live car does not wait out the horizon.
-- A closed pair is predicted (event frame, normalisation, onnxruntime) into a `Command`.
+- Pairing is extraction's own (`preprocess.pairing.ScanPairer`): the events of the window
+  [stamp_k, stamp_k+1) of a scan pair are accumulated into its frame as they come; the pair
+  closes once `horizon_s` has passed since scan k+1 arrived (the extraction's rule, so a
+  replay sees the dataset's windows), or, with `close_on_events`, as soon as an event at or
+  after stamp_k+1 has been received: the camera has passed the window's end, so a live car
+  does not wait out the horizon. A replay hands in a pairer that knows the bag's scans.
+- A closed pair is predicted (normalisation, onnxruntime) into a `Command`.
 - Safety: a watchdog turns silence on either stream longer than `watchdog_timeout_s`
   (integer nanoseconds of the caller's clock), or a non-finite prediction, into a stop command; steering
   resumes once both streams are fresh again.
@@ -22,13 +23,14 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Collection
 from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
 
-from steerfuse.runtime.buffer import EventBuffer
+from steerfuse.bags.events import Events
+from steerfuse.errors import SteerfuseError
+from steerfuse.preprocess.pairing import Pair, ScanPairer
 from steerfuse.runtime.runner import SteeringRunner
 
 
@@ -86,15 +88,43 @@ class LatencyStats:
 class _Scan:
     stamp_ns: int
     arrival_ns: int
-    depth: np.ndarray | None
+    depth: np.ndarray
     depth_ms: float
+
+
+def _event_arrays(
+    x: np.ndarray, y: np.ndarray, polarity: np.ndarray, t_ns: np.ndarray
+) -> tuple[np.ndarray, ...]:
+    """A packet's arrays, checked (one clear error for the caller's bad input)."""
+    x, y, polarity, t_ns = (np.asarray(a) for a in (x, y, polarity, t_ns))
+    n = len(t_ns)
+    if not (x.ndim == y.ndim == polarity.ndim == t_ns.ndim == 1) or not (
+        len(x) == len(y) == len(polarity) == n
+    ):
+        raise SteerfuseError(
+            f"event arrays must be 1-D of one length (x {x.shape}, y {y.shape}, "
+            f"polarity {polarity.shape}, t {t_ns.shape})"
+        )
+    for name, a in (("x", x), ("y", y), ("t", t_ns)):
+        if n and not np.issubdtype(a.dtype, np.integer):
+            raise SteerfuseError(f"event {name} must be integers, got {a.dtype}")
+    if n and (int(x.min()) < 0 or int(y.min()) < 0):
+        raise SteerfuseError("event x and y must not be negative")
+    if polarity.dtype == np.bool_:
+        polarity = polarity.view(np.uint8)
+    elif n and not np.issubdtype(polarity.dtype, np.integer):
+        raise SteerfuseError(f"event polarity must be 0/1 or bool, got {polarity.dtype}")
+    elif n and (int(polarity.min()) < 0 or int(polarity.max()) > 1):
+        raise SteerfuseError("event polarity must be 0 or 1")
+    return x, y, polarity.astype(np.uint8, copy=False), t_ns.astype(np.int64, copy=False)
 
 
 class SteeringCore:
     """Feed scans (`feed_scan`) and events (`feed_events`), then `poll(now)` for commands.
 
-    `pairs`: indices k of the pairs (k, k+1) to answer (default: every consecutive pair);
-    scans that belong to none are counted but not preprocessed. `latest_only`: when a poll
+    `pairer`: the pairing (default: a live one that learns the scans as they come); a replay
+    gives one that knows the bag's scans and which pairs to answer: scans that belong to
+    none are counted but not preprocessed, and `poll` then takes the bag clock. `latest_only`: when a poll
     finds several pairs closed (the caller fell behind), predict only the newest (a car wants
     the current command, not a queue of stale ones); the others are counted in `skipped`. `watchdog_timeout_s` None
     turns the watchdog off (a replay, whose clock is the bag's).
@@ -108,8 +138,8 @@ class SteeringCore:
         close_on_events: bool = False,
         watchdog_timeout_s: float | None = None,
         deadline_s: float = 0.025,
-        pairs: Collection[int] | None = None,
         latest_only: bool = False,
+        pairer: ScanPairer | None = None,
     ) -> None:
         if horizon_s < 0:
             raise ValueError("horizon_s must not be negative")
@@ -119,18 +149,16 @@ class SteeringCore:
         self.horizon_ns = round(horizon_s * 1e9)
         self.close_on_events = close_on_events
         self.timeout_ns = None if watchdog_timeout_s is None else round(watchdog_timeout_s * 1e9)
-        self.pairs = None if pairs is None else frozenset(int(k) for k in pairs)
         self.latest_only = latest_only
-        self.buffer = EventBuffer()
+        self.pairer = pairer or ScanPairer.live(
+            runner.preprocessing.event_spec, self.horizon_ns, close_on_events=close_on_events
+        )
         self.stats = LatencyStats(deadline_ms=deadline_s * 1e3)
         self.scans = 0  # scans received (index of the next one)
         self.answered = 0
         self.stops = 0
         self.suppressed = 0  # pairs closed while stopped (not sent)
         self.skipped = 0  # with latest_only: pairs superseded by a newer one in the same poll
-        self._scans: dict[int, _Scan] = {}
-        self._next_pair = 0  # pairs close in order
-        self._event_watermark = -(2**62)  # latest event time received
         self._last_scan_ns: int | None = None
         self._last_events_ns: int | None = None
         self._stalled: str | None = None
@@ -138,12 +166,9 @@ class SteeringCore:
         self._bad_prediction = False
 
     # -- input ------------------------------------------------------------------------------
-    def _wanted(self, k: int) -> bool:
-        return self.pairs is None or k in self.pairs
-
     def needs_scan(self, j: int) -> bool:
         """Whether scan number `j` belongs to a wanted pair (else its ranges may be None)."""
-        return self._wanted(j) or self._wanted(j - 1)
+        return self.pairer.needs(j)
 
     def feed_scan(self, stamp_ns: int, ranges: np.ndarray | None, arrival_ns: int) -> int:
         """One scan (header stamp, ranges in metres, arrival in ns on the caller's
@@ -151,17 +176,20 @@ class SteeringCore:
 
         `ranges` may be None for a scan that belongs to no wanted pair.
         """
-        j = self.scans
+        j = self.pairer.locate(int(stamp_ns))
+        if j is None:
+            raise SteerfuseError(f"scan stamped {int(stamp_ns)} ns is not one the pairer knows")
         self.scans += 1
         self._last_scan_ns = arrival_ns
-        depth, depth_ms = None, 0.0
+        scan = None
         if self.needs_scan(j):
             if ranges is None:
                 raise ValueError(f"scan {j} belongs to a wanted pair but has no ranges")
             a = time.perf_counter()
             depth = self.runner.depth_map(ranges)
             depth_ms = (time.perf_counter() - a) * 1e3
-        self._scans[j] = _Scan(int(stamp_ns), int(arrival_ns), depth, depth_ms)
+            scan = _Scan(int(stamp_ns), int(arrival_ns), depth, depth_ms)
+        self.pairer.add_scan(j, scan, stamp_ns=int(stamp_ns), arrival_ns=int(arrival_ns))
         return j
 
     def feed_events(
@@ -174,62 +202,40 @@ class SteeringCore:
     ) -> None:
         """One decoded event packet (its arrival on the caller's clock)."""
         self._last_events_ns = arrival_ns
-        if len(t_ns):
-            self._event_watermark = max(self._event_watermark, int(t_ns.max()))
-        self.buffer.add(x, y, polarity, t_ns)
+        x, y, polarity, t_ns = _event_arrays(x, y, polarity, t_ns)
+        stamp = int(t_ns[0]) if len(t_ns) else int(arrival_ns)
+        self.pairer.add_events(Events(stamp, 0, 0, x, y, polarity, t_ns))
+
+    def feed_decoded(self, ev: Events, arrival_ns: int) -> None:
+        """One event packet decoded and checked by `steerfuse.bags` (a replay)."""
+        self._last_events_ns = arrival_ns
+        self.pairer.add_events(ev)
 
     # -- output -----------------------------------------------------------------------------
-    def _ready(self, k: int, now_ns: int | None) -> bool:
-        second = self._scans.get(k + 1)
-        if second is None:
-            return False
-        if now_ns is None:  # flush
-            return True
-        if self.close_on_events and self._event_watermark >= second.stamp_ns:
-            return True
-        return now_ns - second.arrival_ns >= self.horizon_ns
-
-    def _predict(self, k: int) -> Command:
-        s0, s1 = self._scans[k], self._scans[k + 1]
-        x, y, p, t = self.buffer.take(s0.stamp_ns, s1.stamp_ns)
-        assert s0.depth is not None and s1.depth is not None
+    def _predict(self, pair: Pair) -> Command:
+        s0, s1 = pair.first, pair.second
         a = time.perf_counter()
-        frame = self.runner.event_frame(x, y, p, t, s0.stamp_ns, s1.stamp_ns)
-        d, e = self.runner.model_inputs(s0.depth, s1.depth, frame)
+        d, e = self.runner.model_inputs(s0.depth, s1.depth, pair.frame)
         b = time.perf_counter()
         deg = float(self.runner.infer(d, e)[0])
         c = time.perf_counter()
         return Command(
             "steer",
             deg,
-            pair=k,
+            pair=pair.k,
             stamp_ns=s1.stamp_ns,
             scan_arrival_ns=s1.arrival_ns,
-            events=len(t),
+            events=pair.n_events,
             compute_ms=s1.depth_ms + (c - a) * 1e3,
             model_ms=(c - b) * 1e3,
         )
 
     def _close_pairs(self, now_ns: int | None) -> list[Command]:
-        ready: list[int] = []
-        while self._ready(self._next_pair, now_ns):
-            k = self._next_pair
-            self._next_pair += 1
-            if self._wanted(k):
-                ready.append(k)
-            else:
-                del self._scans[k]
+        ready = self.pairer.finish() if now_ns is None else self.pairer.poll(now_ns)
         if self.latest_only and len(ready) > 1:  # behind: only the newest pair still matters
-            for k in ready[:-1]:
-                self.buffer.take(self._scans[k].stamp_ns, self._scans[k + 1].stamp_ns)
-                del self._scans[k]
             self.skipped += len(ready) - 1
             ready = ready[-1:]
-        out: list[Command] = []
-        for k in ready:
-            out.append(self._predict(k))
-            del self._scans[k]
-        return out
+        return [self._predict(p) for p in ready]
 
     def _silence(self, now_ns: int) -> str | None:
         if self.timeout_ns is None or self._last_scan_ns is None:
@@ -292,6 +298,16 @@ class SteeringCore:
             self.stats.add((now_ns - cmd.scan_arrival_ns) / 1e6, cmd.compute_ms)
 
     @property
+    def late_events(self) -> int:
+        """Events that came after their window had closed (dropped)."""
+        return self.pairer.counters.late
+
+    @property
+    def waiting_events(self) -> int:
+        """Events after the newest scan, waiting for the next one."""
+        return self.pairer.splitter.waiting_events
+
+    @property
     def stalled(self) -> str | None:
         """Why the car is being stopped now, or None."""
         return self._stalled
@@ -303,6 +319,6 @@ class SteeringCore:
             "stops": self.stops,
             "suppressed": self.suppressed,
             "skipped": self.skipped,
-            "late_events": self.buffer.late,
+            "late_events": self.late_events,
             **self.stats.summary(),
         }

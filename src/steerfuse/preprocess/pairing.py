@@ -1,11 +1,19 @@
-"""Streaming assignment of event packets to the windows between consecutive scans.
+"""The one streaming pairer: scans and event packets in, message by message; closed pairs out.
 
-Window k holds the events with t_k <= t < t_k+1 (event timestamps, scan header stamps).
-A packet that straddles scan stamps is split; an empty packet changes nothing. Bag-time
-order is not stamp order across topics, so window k stays open until the bag clock
-(mapped onto the stamp clock) has passed t_k+1 by a horizon; an event arriving for a
-closed window is counted as late and dropped. Only open windows hold an accumulator, so
-memory depends on the horizon, never on the bag's length.
+Used by extraction (a bag's second pass), the replay, the closed-loop simulator and the live
+node (the last three through `runtime.stream.SteeringCore`). Pair k is scans k and k+1 and the
+events with t_k <= t < t_k+1 between them (event timestamps, scan header stamps).
+
+`WindowSplitter` assigns events to windows: a packet that straddles scan stamps is split; an
+empty packet changes nothing. Arrival order is not stamp order across topics, so window k
+stays open until the caller's clock has passed scan k+1's arrival by a horizon (or, with
+`close_on_events`, until an event at or after t_k+1 has come: the camera has passed the
+window's end); an event arriving for a closed window is counted as late and dropped. Only
+open windows hold an accumulator, so memory depends on the horizon, never on the length.
+
+The scan stamps are either known in advance (`bounds`: a bag's first pass; arrival = stamp +
+clock offset, the bag clock) or learnt as scans come (`live`): then events after the newest
+scan wait, raw, for the scan that ends their window.
 
 A splitter may own only a range of windows (one worker's share of a bag): events of other
 windows are ignored, so that workers reading overlapping stretches count each event once.
@@ -14,17 +22,26 @@ Packets are handled in blocks of `block_events` (a 10 M events/s DAVIS stream co
 ~300 k-event messages): each block's temporaries stay in cache through the bounds check,
 the cut at the stamps and the binning. Bins are computed only for events a window takes;
 a block that lies wholly in other shares' windows costs a min and a max.
+
+`ScanPairer` joins each closed window with what the caller made of its two scans (depth
+maps, ranges) and hands the pairs out in order.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterator
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from steerfuse.bags.events import Events
+from steerfuse.errors import SteerfuseError
 from steerfuse.preprocess.events import EventAccumulator, EventFrameSpec, event_index, in_bounds
+
+
+class PairingError(SteerfuseError):
+    """Scans or events that cannot be paired (time going backwards, an unknown scan)."""
 
 
 @dataclass
@@ -80,7 +97,11 @@ class ClosedWindow:
 
 @dataclass
 class WindowSplitter:
-    """Splits packets into the windows of `bounds` (scan stamps) that `wanted` marks."""
+    """Splits packets into the windows of `bounds` (scan stamps) that `wanted` marks.
+
+    `live`: no bounds in advance (pass empty ones); each scan is announced by `extend`, every
+    window is wanted, and events after the newest scan wait raw for the next one.
+    """
 
     bounds: np.ndarray  # (n_scans,) strictly increasing int64
     wanted: np.ndarray  # (n_scans - 1,) bool: windows whose pair is kept
@@ -92,8 +113,16 @@ class WindowSplitter:
     # events handled per step: 32 k keeps a block's temporaries in L2 (measured: 16% less
     # CPU for the event path than whole 340 k-event packets); any size, the same result
     block_events: int = 32768
+    live: bool = False
+    # live: a window also closes once an event at or after its end has come
+    close_on_events: bool = False
 
     def __post_init__(self) -> None:
+        self._waiting: list[tuple[np.ndarray, ...]] = []  # live: events after the newest scan
+        self._watermark = -(2**62)  # latest event time seen (close_on_events)
+        if self.live:
+            self._start_live()
+            return
         self.bounds = np.asarray(self.bounds, np.int64)
         n = len(self.bounds) - 1
         lo, hi = self.owned if self.owned is not None else (0, n)
@@ -115,6 +144,65 @@ class WindowSplitter:
         self._unordered = False
         if self.block_events < 1:
             raise ValueError("block_events must be positive")
+
+    def _start_live(self) -> None:
+        if self.owned is not None or len(self.bounds):
+            raise ValueError("a live splitter owns every window and learns its bounds")
+        if self.block_events < 1:
+            raise ValueError("block_events must be positive")
+        self._cap = 0
+        self._grow(256)
+        self._set_count(0)
+        self._t_lo = self._t_hi = None
+        self._own_lo = -1
+        self._open = {}
+        self._pool = []
+        self._next = 0
+        self._prev_k = None
+        self._unordered = False
+
+    def _grow(self, cap: int) -> None:
+        """Room for `cap` scans (amortised: the arrays double; views keep their names)."""
+        n = self._cap
+        bounds, arrivals = np.zeros(cap, np.int64), np.zeros(cap, np.int64)
+        if n:
+            bounds[:n], arrivals[:n] = self._bounds_buf[:n], self._arrival_buf[:n]
+        self._bounds_buf, self._arrival_buf = bounds, arrivals
+        self._wanted_buf = np.ones(cap, bool)
+        self._index_buf = np.arange(cap, dtype=np.int64)
+        self._cap = cap
+
+    def _set_count(self, scans: int) -> None:
+        n = max(scans - 1, 0)  # windows
+        self.bounds = self._bounds_buf[:scans]
+        self._arrivals = self._arrival_buf[:scans]
+        self.wanted = self._wanted_buf[:n]
+        self._wanted_idx = self._index_buf[:n]
+        self._lo, self._hi, self._n = 0, n, n
+        self._own_hi = n
+
+    def extend(self, stamp_ns: int, arrival_ns: int) -> int:
+        """Live: the next scan (header stamp; arrival on the caller's clock); its index.
+
+        Events that waited for it are assigned now; a stamp not after the previous one fails.
+        """
+        if not self.live:
+            raise ValueError("extend: the bounds of this splitter were given in advance")
+        j = len(self.bounds)
+        if j and int(stamp_ns) <= int(self.bounds[-1]):
+            raise PairingError(
+                f"scan stamp {int(stamp_ns)} ns is not after the previous scan's "
+                f"{int(self.bounds[-1])} ns (time went backwards?)"
+            )
+        if j == self._cap:
+            self._grow(2 * self._cap)
+        self._bounds_buf[j], self._arrival_buf[j] = int(stamp_ns), int(arrival_ns)
+        self._set_count(j + 1)
+        waiting, self._waiting = self._waiting, []
+        for x, y, p, t in waiting:  # on the sensor already; counted where they land now
+            self._prev_k = None
+            self._add_block(x, y, p, t, True, True, False)
+        return j
 
     # -- input -------------------------------------------------------------------
     def _owns_packet(self, stamp_ns: int) -> bool:
@@ -138,6 +226,8 @@ class WindowSplitter:
         if n == 0:
             c.empty_packets += mine
             return
+        if self.close_on_events:
+            self._watermark = max(self._watermark, int(ev.t_ns.max()))
         step = self.block_events
         self._prev_k = None
         self._unordered = False
@@ -202,6 +292,8 @@ class WindowSplitter:
         w = np.searchsorted(b, t, side="right") - 1
         order = np.argsort(w, kind="stable")
         w, idx, t = w[order], idx[order], t[order]
+        if self.live:  # events may wait for a scan, raw: keep x, y, p in step
+            x, y, p = x[order], y[order], p[order]
         starts = np.flatnonzero(np.r_[True, w[1:] != w[:-1]])
         ends = np.r_[starts[1:], len(w)]
         for s, e in zip(starts, ends, strict=True):  # (bins given: x, y, p are not read)
@@ -243,6 +335,11 @@ class WindowSplitter:
         n = int((len(t) if e is None else e) - s)
         if not self._owns(k):
             return idx  # another share's window (or its outside)
+        # live: after the newest scan (or before any): wait for the scan that places them
+        if self.live and n and (k >= self._n or not len(self.bounds)):
+            stop = len(t) if e is None else e
+            self._waiting.append((x[s:stop], y[s:stop], p[s:stop], t[s:stop]))
+            return idx
         if k < 0 or k >= len(self.wanted):
             c.outside_scans += n
             return idx
@@ -273,7 +370,20 @@ class WindowSplitter:
 
     # -- output ------------------------------------------------------------------
     def close_until(self, bag_time_ns: int) -> Iterator[ClosedWindow]:
-        """Close, in order, the wanted windows that the bag clock has passed by the horizon."""
+        """Close, in order, the wanted windows that the bag clock has passed by the horizon.
+
+        Live: the caller's clock past scan k+1's arrival by the horizon (or, with
+        `close_on_events`, an event at or after its stamp received).
+        """
+        if self.live:
+            while self._next < len(self._wanted_idx):
+                k = self._next
+                end = int(self.bounds[k + 1])
+                due = int(self._arrivals[k + 1]) + self.horizon_ns <= bag_time_ns
+                if not (due or (self.close_on_events and self._watermark >= end)):
+                    return
+                yield self._close(k)
+            return
         limit = bag_time_ns - self.clock_offset_ns - self.horizon_ns
         while self._next < len(self._wanted_idx):
             k = int(self._wanted_idx[self._next])
@@ -299,3 +409,114 @@ class WindowSplitter:
     @property
     def open_windows(self) -> int:
         return len(self._open)
+
+    @property
+    def waiting_events(self) -> int:
+        """Live: events after the newest scan, held raw until the next one."""
+        return sum(len(w[3]) for w in self._waiting)
+
+
+@dataclass
+class Pair:
+    """A closed pair: window k's stored frame and what the caller made of scans k and k+1."""
+
+    k: int
+    frame: np.ndarray
+    saturated: int
+    n_events: int
+    first: Any
+    second: Any
+
+
+class ScanPairer:
+    """Scans and event packets in, in arrival order; the pairs out, in order, once closed.
+
+    The scan side is the caller's (`add_scan(j, payload)`: a depth map, ranges...); a pair is
+    handed out when its window has closed and both its scans are in. With bounds given in
+    advance, a window may close before its second scan is read (bag order): it waits.
+    """
+
+    def __init__(self, splitter: WindowSplitter) -> None:
+        self.splitter = splitter
+        self._scans: dict[int, Any] = {}
+        self._ready: dict[int, ClosedWindow] = {}
+        self._needed: np.ndarray | None = None
+        if not splitter.live:
+            wanted = splitter.wanted
+            needed = np.zeros(len(splitter.bounds), bool)
+            needed[:-1] |= wanted
+            needed[1:] |= wanted
+            self._needed = needed
+
+    @classmethod
+    def live(
+        cls, spec: EventFrameSpec, horizon_ns: int, *, close_on_events: bool = False
+    ) -> ScanPairer:
+        """A pairer that learns the scans as they come (the car, the closed loop)."""
+        empty = np.zeros(0, np.int64)
+        return cls(
+            WindowSplitter(
+                empty, empty, spec, horizon_ns, live=True, close_on_events=close_on_events
+            )
+        )
+
+    @property
+    def counters(self) -> WindowCounters:
+        return self.splitter.counters
+
+    def locate(self, stamp_ns: int) -> int | None:
+        """The index of the scan with this stamp (None: not among the bounds); live: the next."""
+        bounds = self.splitter.bounds
+        if self.splitter.live:
+            return len(bounds)
+        j = int(np.searchsorted(bounds, stamp_ns))
+        return j if j < len(bounds) and bounds[j] == stamp_ns else None
+
+    def needs(self, j: int) -> bool:
+        """Whether scan j belongs to a wanted pair (else its payload is not kept)."""
+        return True if self._needed is None else bool(self._needed[j])
+
+    def has_scan(self, j: int) -> bool:
+        return j in self._scans
+
+    def add_scan(self, j: int, payload: Any, *, stamp_ns: int = 0, arrival_ns: int = 0) -> None:
+        """Scan j's payload (live: `j` must be `locate`'s, stamp and arrival are its bounds)."""
+        if self.splitter.live:
+            got = self.splitter.extend(stamp_ns, arrival_ns)
+            assert got == j, (got, j)
+        if self.needs(j) and j not in self._scans:
+            self._scans[j] = payload
+
+    def add_events(self, ev: Events) -> None:
+        self.splitter.add(ev)
+
+    def poll(self, now_ns: int) -> list[Pair]:
+        """The pairs whose windows `now_ns` closes (and whose scans are in), in order."""
+        for cw in self.splitter.close_until(now_ns):
+            self._ready[cw.k] = cw
+        return self._emit()
+
+    def finish(self) -> list[Pair]:
+        """Close every window (the end of a recording); pairs still lacking a scan stay
+        counted in `unpaired`."""
+        for cw in self.splitter.close_all():
+            self._ready[cw.k] = cw
+        return self._emit()
+
+    @property
+    def unpaired(self) -> list[int]:
+        """Closed windows still waiting for a scan."""
+        return sorted(self._ready)
+
+    def _emit(self) -> list[Pair]:
+        out = []
+        for k in sorted(self._ready):
+            if k not in self._scans or k + 1 not in self._scans:
+                break
+            cw = self._ready.pop(k)
+            out.append(
+                Pair(k, cw.frame, cw.saturated, cw.n_events, self._scans[k], self._scans[k + 1])
+            )
+            for old in [s for s in self._scans if s <= k]:
+                del self._scans[old]
+        return out

@@ -1,12 +1,14 @@
-"""Event windows on hand-built packets with known stamps."""
+"""The one pairer: event windows on hand-built packets, with stamps known in advance (a bag)
+or learnt as scans come (the car); its error paths."""
 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from steerfuse.bags.events import Events
-from steerfuse.data.windows import WindowSplitter
-from steerfuse.preprocess.events import EventFrameSpec
+from steerfuse.preprocess.events import EventFrameSpec, event_frame
+from steerfuse.preprocess.pairing import PairingError, ScanPairer, WindowSplitter
 
 MS = 1_000_000
 SPEC = EventFrameSpec(8, 4, representation="counts")
@@ -160,3 +162,116 @@ def test_a_share_skips_other_windows_but_counts_its_own() -> None:
         parts.append(sp.counters)
     for key in ("used", "outside_scans", "late", "in_dropped_pairs", "off_sensor"):
         assert getattr(parts[0], key) + getattr(parts[1], key) == getattr(whole.counters, key)
+
+
+# -- the one pairer, fed as the car feeds it (scans learnt as they come) ----------------------
+def _packet(x, y, p, t) -> Events:
+    return Events(int(t[0]) if len(t) else 0, 0, 0, x, y, p, np.asarray(t, np.int64))
+
+
+def test_live_windows_get_exactly_their_events_whatever_the_packets() -> None:
+    """Packets shuffled inside (arrival order, not time order), scans announced as they come:
+    every window's frame is the frame of exactly its events; nothing is late or left."""
+    rng = np.random.default_rng(0)
+    n = 5000
+    spec = EventFrameSpec(346, 260, representation="counts_time")
+    t = np.sort(rng.integers(0, 1_000_000, n)).astype(np.int64)
+    x = rng.integers(0, 346, n).astype(np.uint16)
+    y = rng.integers(0, 260, n).astype(np.uint16)
+    p = rng.integers(0, 2, n).astype(np.uint8)
+    chunks = np.split(np.arange(n), np.sort(rng.choice(np.arange(1, n), 40, replace=False)))
+    chunks = [rng.permutation(c) for c in chunks]
+    bounds = [0, 100_000, 250_000, 250_001, 600_000, 1_000_000]
+    pairer = ScanPairer.live(spec, horizon_ns=0)
+    pairs = {}
+    j = 0
+    for c in chunks:
+        pairer.add_events(_packet(x[c], y[c], p[c], t[c]))
+        # a scan is announced once every event before its stamp has come (arrival = stamp)
+        while j < len(bounds) and t[c].max() >= bounds[j]:
+            pairer.add_scan(j, f"scan {j}", stamp_ns=bounds[j], arrival_ns=bounds[j])
+            j += 1
+        for pair in pairer.poll(int(t[c].max())):
+            pairs[pair.k] = pair
+    for rest in range(j, len(bounds)):
+        pairer.add_scan(rest, f"scan {rest}", stamp_ns=bounds[rest], arrival_ns=bounds[rest])
+    for pair in pairer.finish():
+        pairs[pair.k] = pair
+    assert sorted(pairs) == list(range(len(bounds) - 1))
+    for k, pair in pairs.items():
+        inside = (t >= bounds[k]) & (t < bounds[k + 1])
+        want = event_frame(x, y, p, t, bounds[k], bounds[k + 1], spec)
+        np.testing.assert_array_equal(pair.frame, want)
+        assert pair.n_events == int(inside.sum()), k
+        assert (pair.first, pair.second) == (f"scan {k}", f"scan {k + 1}")
+    assert pairs[2].n_events <= int((t == 250_000).sum())
+    assert pairer.counters.late == 0 and pairer.splitter.waiting_events == 0
+
+
+def test_live_late_events_are_counted_and_dropped_and_waiting_ones_released() -> None:
+    spec = EventFrameSpec(8, 4, representation="counts")
+    pairer = ScanPairer.live(spec, horizon_ns=0)
+    ev = lambda ts: _packet(  # noqa: E731
+        np.zeros(len(ts), np.uint16),
+        np.zeros(len(ts), np.uint16),
+        np.ones(len(ts), np.uint8),
+        ts,
+    )
+    pairer.add_scan(0, "a", stamp_ns=0, arrival_ns=0)
+    pairer.add_events(ev([5, 15, 25]))
+    assert pairer.splitter.waiting_events == 3  # no scan after them yet
+    pairer.add_scan(1, "b", stamp_ns=10, arrival_ns=10)
+    (pair,) = pairer.poll(10)
+    assert pair.k == 0 and pair.n_events == 1 and pairer.splitter.waiting_events == 2
+    pairer.add_events(ev([7, 9, 12]))  # 7 and 9 belong to the window already closed
+    assert pairer.counters.late == 2
+    pairer.add_scan(2, "c", stamp_ns=20, arrival_ns=20)
+    (pair,) = pairer.poll(20)
+    assert pair.n_events == 2 and pair.frame[0].sum() == 2  # 12 and 15
+    pairer.add_scan(3, "d", stamp_ns=30, arrival_ns=30)
+    pairer.add_scan(4, "e", stamp_ns=40, arrival_ns=40)
+    got = pairer.poll(40)
+    assert [(q.k, q.n_events) for q in got] == [(2, 1), (3, 0)]  # 25; an empty window
+    assert pairer.splitter.waiting_events == 0 and pairer.counters.late == 2
+
+
+def test_live_windows_close_after_the_horizon_or_on_an_event_past_their_end() -> None:
+    spec = EventFrameSpec(8, 4, representation="counts")
+    for on_events in (False, True):
+        pairer = ScanPairer.live(spec, horizon_ns=50, close_on_events=on_events)
+        pairer.add_scan(0, "a", stamp_ns=0, arrival_ns=1000)
+        pairer.add_scan(1, "b", stamp_ns=10, arrival_ns=1010)
+        assert pairer.poll(1059) == []  # the horizon counts from the scan's arrival
+        pairer.add_events(_packet(*(np.zeros(1, np.uint16),) * 2, np.ones(1, np.uint8), [11]))
+        closed = pairer.poll(1059)
+        assert len(closed) == on_events  # an event past the window's end closes it at once
+        if not on_events:
+            (pair,) = pairer.poll(1060)
+            assert pair.k == 0 and pair.n_events == 0  # an empty window is still a pair
+
+
+@pytest.mark.parametrize("stamp", [10, 5])
+def test_live_time_going_backwards_is_refused(stamp: int) -> None:
+    pairer = ScanPairer.live(EventFrameSpec(8, 4), horizon_ns=0)
+    pairer.add_scan(0, "a", stamp_ns=10, arrival_ns=10)
+    with pytest.raises(PairingError, match=f"scan stamp {stamp} ns is not after the previous"):
+        pairer.add_scan(1, "b", stamp_ns=stamp, arrival_ns=20)
+
+
+def test_a_pair_waits_for_its_second_scan_and_is_reported_when_it_never_comes() -> None:
+    """Bounds known in advance (a bag's first pass): a window may close before its second
+    scan has been read; a scan that never comes leaves its pairs `unpaired`."""
+    splitter = WindowSplitter(BOUNDS, np.ones(4, bool), SPEC, 0)
+    pairer = ScanPairer(splitter)
+    assert pairer.locate(BOUNDS[2]) == 2 and pairer.locate(BOUNDS[2] + 1) is None
+    pairer.add_scan(0, "s0")
+    pairer.add_events(packet([101]))
+    assert pairer.poll(BOUNDS[2]) == []  # window 0 closed, scan 1 not read yet
+    assert pairer.unpaired == [0, 1]
+    pairer.add_scan(1, "s1")
+    (pair,) = pairer.poll(BOUNDS[2])
+    assert (pair.k, pair.first, pair.second, pair.n_events) == (0, "s0", "s1", 1)
+    pairer.add_scan(2, "s2")
+    pairer.add_scan(4, "s4")  # scan 3 lost
+    got = pairer.finish()
+    assert [q.k for q in got] == [1] and pairer.unpaired == [2, 3]
