@@ -11,6 +11,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -24,7 +25,7 @@ from steerfuse.bags.events import EventDecodeError, decode_event_array
 from steerfuse.bags.integrity import EventChecks, Violations
 from steerfuse.bags.reader import Bag
 from steerfuse.config import Params
-from steerfuse.config.extract import ExtractParams
+from steerfuse.config.extract import ExtractParams, IntegrityParams
 from steerfuse.data.cleansing import active_span, idle_masks
 from steerfuse.data.targets import ackermann_to_deg, nearest, servo_to_deg
 from steerfuse.data.topics import ResolvedTopics, resolve_topics
@@ -119,32 +120,156 @@ def _event_size(bag: Bag, topic: str, msgtype: str) -> tuple[int, int]:
     return ev.width, ev.height
 
 
-def plan_bag(bag: Bag, name: str, role: str, params: Params) -> BagPlan:
-    """Read everything but the events of `bag` and decide its pairs (see module doc)."""
-    ex = params.extract
-    bag.verify_storage()
-    topics = resolve_topics(bag, params.topics, ex.pairing.steering_source)
-    notes = list(bag.notes) + topics.notes
-    path = str(bag.path)
-    role_of = {t: r for r, t in topics.roles.items() if t is not None and r != "events"}
-    stamps: list[int] = []
-    bag_times: list[int] = []
-    zero_stamps = 0
+@dataclass
+class _FirstPass:
+    """What the first pass collects, message by message, and the damage it counts."""
+
+    path: str
+    integ: IntegrityParams
+    stamps: list[int] = field(default_factory=list)
+    bag_times: list[int] = field(default_factory=list)
+    zero_stamps: int = 0
     geometry: ScanGeometry | None = None
-    beams = 0
-    info = None
-    ack_t: list[int] = []
-    ack_steer: list[float] = []
-    ack_speed: list[float] = []
-    servo_t: list[int] = []
-    servo_val: list[float] = []
-    odom_t: list[int] = []
-    odom_v: list[float] = []
-    integ = ex.integrity
-    bad = Violations()
+    beams: int = 0
+    info: Any = None  # CameraInfo's (width, height, K, D); False: one without calibration
+    ack_t: list[int] = field(default_factory=list)
+    ack_steer: list[float] = field(default_factory=list)
+    ack_speed: list[float] = field(default_factory=list)
+    servo_t: list[int] = field(default_factory=list)
+    servo_val: list[float] = field(default_factory=list)
+    odom_t: list[int] = field(default_factory=list)
+    odom_v: list[float] = field(default_factory=list)
+    bad: Violations = field(default_factory=Violations)
     first_scan: tuple | None = None  # the fields every later scan must repeat
-    servo_lo, servo_hi = integ.servo_range
-    grid = integ.scan_range_grid_m
+
+    def scan(self, msg: Any, topic: str, time_ns: int) -> None:
+        t, zero = _stamp_ns(msg.header, time_ns)
+        self.zero_stamps += zero
+        stamps, path = self.stamps, self.path
+        if stamps and t <= stamps[-1]:
+            raise SteerfuseError(
+                f"scan stamps go backwards or repeat ({stamps[-1] / 1e9:.6f}s, then "
+                f"{t / 1e9:.6f}s)",
+                file=path,
+                topic=topic,
+                time_ns=time_ns,
+            )
+        self._geometry(msg, topic, time_ns)
+        self._scan_values(msg, topic, time_ns)
+        stamps.append(t)
+        self.bag_times.append(time_ns)
+
+    def _geometry(self, msg: Any, topic: str, time_ns: int) -> None:
+        g = ScanGeometry(
+            float(msg.angle_min),
+            float(msg.angle_increment),
+            float(msg.range_min),
+            float(msg.range_max),
+        )
+        n, geometry, path = len(msg.ranges), self.geometry, self.path
+        if geometry is None:
+            if n == 0 or not math.isfinite(g.angle_increment) or g.angle_increment == 0:
+                raise SteerfuseError(
+                    f"scan has {n} beams and angle_increment {g.angle_increment}",
+                    file=path,
+                    topic=topic,
+                    time_ns=time_ns,
+                )
+            self.geometry, self.beams = g, n
+        elif n != self.beams or not np.allclose(
+            [g.angle_min, g.angle_increment], [geometry.angle_min, geometry.angle_increment]
+        ):
+            raise SteerfuseError(
+                f"scan geometry changes mid-bag ({self.beams} beams from "
+                f"{geometry.angle_min:.4f} rad, then {n} from {g.angle_min:.4f})",
+                file=path,
+                topic=topic,
+                time_ns=time_ns,
+            )
+
+    def _scan_values(self, msg: Any, topic: str, time_ns: int) -> None:
+        """Header fields that must not change, negative ranges, ranges off the driver's grid."""
+        bad, grid = self.bad, self.integ.scan_range_grid_m
+        fixed = (
+            float(msg.angle_max),
+            float(msg.range_min),
+            float(msg.range_max),
+            float(msg.scan_time),
+            float(msg.time_increment),
+        )
+        if self.first_scan is None:
+            self.first_scan = fixed
+        elif fixed != self.first_scan and not np.allclose(fixed, self.first_scan, equal_nan=True):
+            bad.add(topic, "scan_geometry", 1, time_ns, f"{fixed} vs first {self.first_scan}")
+        r = np.asarray(msg.ranges, np.float32)
+        neg = int(np.count_nonzero(r < 0))
+        if neg:
+            bad.add(topic, "scan_negative_range", neg, time_ns, f"range {float(r.min())}")
+        if grid:
+            fin = np.isfinite(r)
+            on = r.copy()
+            on[fin] = (np.round(r[fin].astype(np.float64) / grid) * grid).astype(np.float32)
+            off = fin & (on != r)
+            if off.any():
+                i = int(np.argmax(off))
+                bad.add(
+                    topic,
+                    "scan_range_off_grid",
+                    int(off.sum()),
+                    time_ns,
+                    f"beam {i}: {float(r[i])!r} m is not on the {grid} m grid",
+                )
+
+    def camera_info(self, msg: Any) -> None:
+        if self.info is None:
+            self.info = _camera_from_info(msg) or False
+
+    def ackermann(self, msg: Any, topic: str, time_ns: int) -> None:
+        t, _ = _stamp_ns(msg.header, time_ns)
+        steer, speed = float(msg.drive.steering_angle), float(msg.drive.speed)
+        if not (math.isfinite(steer) and math.isfinite(speed)):
+            kind = "steering_nonfinite" if not math.isfinite(steer) else "speed_nonfinite"
+            self.bad.add(topic, kind, 1, time_ns, f"steering {steer}, speed {speed}")
+            return
+        if abs(steer) > self.integ.max_steering_rad * (1 + 1e-6):
+            self.bad.add(topic, "steering_out_of_limits", 1, time_ns, f"{steer:.4f} rad")
+        self.ack_t.append(t)
+        self.ack_steer.append(steer)
+        self.ack_speed.append(speed)
+
+    def servo(self, msg: Any, topic: str, time_ns: int) -> None:
+        value = float(msg.data)
+        if not math.isfinite(value):
+            self.bad.add(topic, "steering_nonfinite", 1, time_ns, f"servo {value}")
+            return
+        lo, hi = self.integ.servo_range
+        if not lo <= value <= hi:
+            self.bad.add(topic, "steering_out_of_limits", 1, time_ns, f"servo {value:.4f}")
+        self.servo_t.append(time_ns)  # std_msgs/Float64 has no header
+        self.servo_val.append(value)
+
+    def odom(self, msg: Any, topic: str, time_ns: int) -> None:
+        t, _ = _stamp_ns(msg.header, time_ns)
+        lin = msg.twist.twist.linear
+        v = math.hypot(float(lin.x), float(lin.y))
+        if not math.isfinite(v):
+            self.bad.add(topic, "speed_nonfinite", 1, time_ns, f"odometry speed {v}")
+            return
+        self.odom_t.append(t)
+        self.odom_v.append(v)
+
+
+def _read_first_pass(bag: Bag, topics: ResolvedTopics, params: Params) -> _FirstPass:
+    """Every message but the events, in bag order; topic message counts against the index."""
+    fp = _FirstPass(str(bag.path), params.extract.integrity)
+    role_of = {t: r for r, t in topics.roles.items() if t is not None and r != "events"}
+    handlers = {
+        "scan": fp.scan,
+        "camera_info": lambda msg, topic, time_ns: fp.camera_info(msg),
+        "ackermann": fp.ackermann,
+        "servo": fp.servo,
+        "odom": fp.odom,
+    }
     read: dict[str, int] = dict.fromkeys(role_of, 0)
     last_time: dict[str, int] = {}
     for topic, time_ns, raw in bag.messages(sorted(role_of)):
@@ -152,138 +277,35 @@ def plan_bag(bag: Bag, name: str, role: str, params: Params) -> BagPlan:
         read[topic] += 1
         last_time[topic] = time_ns
         msg = bag.deserialize(raw, topics.types[kind], topic=topic, time_ns=time_ns)
-        if kind == "scan":
-            t, zero = _stamp_ns(msg.header, time_ns)
-            zero_stamps += zero
-            if stamps and t <= stamps[-1]:
-                raise SteerfuseError(
-                    f"scan stamps go backwards or repeat ({stamps[-1] / 1e9:.6f}s, then "
-                    f"{t / 1e9:.6f}s)",
-                    file=path,
-                    topic=topic,
-                    time_ns=time_ns,
-                )
-            g = ScanGeometry(
-                float(msg.angle_min),
-                float(msg.angle_increment),
-                float(msg.range_min),
-                float(msg.range_max),
-            )
-            n = len(msg.ranges)
-            if geometry is None:
-                if n == 0 or not math.isfinite(g.angle_increment) or g.angle_increment == 0:
-                    raise SteerfuseError(
-                        f"scan has {n} beams and angle_increment {g.angle_increment}",
-                        file=path,
-                        topic=topic,
-                        time_ns=time_ns,
-                    )
-                geometry, beams = g, n
-            elif n != beams or not np.allclose(
-                [g.angle_min, g.angle_increment], [geometry.angle_min, geometry.angle_increment]
-            ):
-                raise SteerfuseError(
-                    f"scan geometry changes mid-bag ({beams} beams from "
-                    f"{geometry.angle_min:.4f} rad, then {n} from {g.angle_min:.4f})",
-                    file=path,
-                    topic=topic,
-                    time_ns=time_ns,
-                )
-            fixed = (
-                float(msg.angle_max),
-                float(msg.range_min),
-                float(msg.range_max),
-                float(msg.scan_time),
-                float(msg.time_increment),
-            )
-            if first_scan is None:
-                first_scan = fixed
-            elif fixed != first_scan and not np.allclose(fixed, first_scan, equal_nan=True):
-                bad.add(topic, "scan_geometry", 1, time_ns, f"{fixed} vs first {first_scan}")
-            r = np.asarray(msg.ranges, np.float32)
-            neg = int(np.count_nonzero(r < 0))
-            if neg:
-                bad.add(topic, "scan_negative_range", neg, time_ns, f"range {float(r.min())}")
-            if grid:
-                fin = np.isfinite(r)
-                on = r.copy()
-                on[fin] = (np.round(r[fin].astype(np.float64) / grid) * grid).astype(np.float32)
-                off = fin & (on != r)
-                if off.any():
-                    i = int(np.argmax(off))
-                    bad.add(
-                        topic,
-                        "scan_range_off_grid",
-                        int(off.sum()),
-                        time_ns,
-                        f"beam {i}: {float(r[i])!r} m is not on the {grid} m grid",
-                    )
-            stamps.append(t)
-            bag_times.append(time_ns)
-        elif kind == "camera_info":
-            if info is None:
-                info = _camera_from_info(msg) or False
-        elif kind == "ackermann":
-            t, _ = _stamp_ns(msg.header, time_ns)
-            steer, speed = float(msg.drive.steering_angle), float(msg.drive.speed)
-            if not (math.isfinite(steer) and math.isfinite(speed)):
-                kind_ = "steering_nonfinite" if not math.isfinite(steer) else "speed_nonfinite"
-                bad.add(topic, kind_, 1, time_ns, f"steering {steer}, speed {speed}")
-                continue
-            if abs(steer) > integ.max_steering_rad * (1 + 1e-6):
-                bad.add(topic, "steering_out_of_limits", 1, time_ns, f"{steer:.4f} rad")
-            ack_t.append(t)
-            ack_steer.append(steer)
-            ack_speed.append(speed)
-        elif kind == "servo":
-            value = float(msg.data)
-            if not math.isfinite(value):
-                bad.add(topic, "steering_nonfinite", 1, time_ns, f"servo {value}")
-                continue
-            if not servo_lo <= value <= servo_hi:
-                bad.add(topic, "steering_out_of_limits", 1, time_ns, f"servo {value:.4f}")
-            servo_t.append(time_ns)  # std_msgs/Float64 has no header
-            servo_val.append(value)
-        elif kind == "odom":
-            t, _ = _stamp_ns(msg.header, time_ns)
-            lin = msg.twist.twist.linear
-            v = math.hypot(float(lin.x), float(lin.y))
-            if not math.isfinite(v):
-                bad.add(topic, "speed_nonfinite", 1, time_ns, f"odometry speed {v}")
-                continue
-            odom_t.append(t)
-            odom_v.append(v)
-
+        handler = handlers.get(kind)
+        if handler is not None:
+            handler(msg, topic, time_ns)
     for topic, n in read.items():
         stated = bag.topics[topic].count
         if n != stated:
-            bad.add(
+            fp.bad.add(
                 topic,
                 "topic_message_count",
                 abs(stated - n),
                 last_time.get(topic, 0),
                 f"{n} messages read, the bag's index states {stated}",
             )
-    scan_topic = topics.roles["scan"]
-    if len(stamps) < 2:
-        raise SteerfuseError(
-            f"{len(stamps)} scan(s) in the bag, a pair needs two", file=path, topic=scan_topic
-        )
-    assert geometry is not None
-    scan_stamps = np.asarray(stamps, np.int64)
-    if zero_stamps:
-        _note(notes, path, f"{zero_stamps} scans had a zero header stamp: bag time used")
+    return fp
 
-    # camera: K/D from CameraInfo when present, R|t always the nominal pose from params
-    cam = params.calibration.camera
-    if info:
-        width, height, k, d = info
+
+def _camera(
+    bag: Bag, fp: _FirstPass, topics: ResolvedTopics, params: Params, notes: list[str]
+) -> tuple[CameraModel, str]:
+    """K/D from CameraInfo when present, R|t always the nominal pose from params."""
+    cam, path = params.calibration.camera, fp.path
+    if fp.info:
+        width, height, k, d = fp.info
         source = "camera_info"
     else:
         width, height = cam.width, cam.height
         k, d = camera_matrix(cam.fx, cam.fy, cam.cx, cam.cy), np.asarray(cam.distortion)
         source = "params"
-        if info is False:
+        if fp.info is False:
             _note(notes, path, "camera_info holds no calibration (zeros): calibration.camera used")
     ev_topic = topics.roles["events"]
     ev_w, ev_h = _event_size(bag, ev_topic, topics.types["events"])
@@ -296,36 +318,49 @@ def plan_bag(bag: Bag, name: str, role: str, params: Params) -> BagPlan:
         )
     pose = params.calibration.camera_in_lidar
     rot, trans = lidar_to_optical(pose.xyz_m, pose.rpy_deg)
-    camera = CameraModel(width, height, k, d, rot, trans)
+    return CameraModel(width, height, k, d, rot, trans), source
 
-    # targets: the command nearest the second scan of each pair
-    n_pairs = len(scan_stamps) - 1
-    second = scan_stamps[1:]
-    first = scan_stamps[:-1]
+
+def _targets(
+    fp: _FirstPass, topics: ResolvedTopics, params: Params, second: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The command nearest the second scan of each pair: (targets, found, gap, command times)."""
     if topics.steering == "ackermann":
-        cmd_t = np.asarray(ack_t, np.int64)
-        steer_deg = ackermann_to_deg(ack_steer)
+        cmd_t = np.asarray(fp.ack_t, np.int64)
+        steer_deg = ackermann_to_deg(fp.ack_steer)
     else:
         servo = params.calibration.servo
-        cmd_t = np.asarray(servo_t, np.int64)
-        steer_deg = servo_to_deg(servo_val, servo.gain, servo.offset)
+        cmd_t = np.asarray(fp.servo_t, np.int64)
+        steer_deg = servo_to_deg(fp.servo_val, servo.gain, servo.offset)
     if len(cmd_t) == 0:
         steer_topic = topics.roles[topics.steering]
-        raise SteerfuseError("no steering command in the bag", file=path, topic=steer_topic)
-    tol = round(ex.pairing.target_tolerance_s * 1e9)
+        raise SteerfuseError("no steering command in the bag", file=fp.path, topic=steer_topic)
+    tol = round(params.extract.pairing.target_tolerance_s * 1e9)
     targets, found, gap = nearest(cmd_t, steer_deg, second, tol)
+    return targets, found, gap, cmd_t
 
-    # cleansing: odometry speed, else the commanded speed
-    cl = ex.cleansing
+
+def _cleanse(
+    fp: _FirstPass,
+    params: Params,
+    first: np.ndarray,
+    second: np.ndarray,
+    found: np.ndarray,
+    notes: list[str],
+    scan_topic: str | None,
+) -> tuple[str, dict[str, np.ndarray], np.ndarray]:
+    """Idle start and end from the odometry speed, else the commanded speed: (speed source,
+    drop masks, kept pairs); no pair left is fatal, with why."""
+    cl, path, n_pairs = params.extract.cleansing, fp.path, len(second)
     speed_source = "none"
     idle_start = np.zeros(n_pairs, bool)
     idle_end = np.zeros(n_pairs, bool)
     span = None
     if cl.enabled:
-        if odom_t and cl.speed_source in ("auto", "odom"):
-            speed_source, sp_t, sp_v = "odom", odom_t, odom_v
-        elif ack_speed and cl.speed_source in ("auto", "command"):
-            speed_source, sp_t, sp_v = "command", ack_t, ack_speed
+        if fp.odom_t and cl.speed_source in ("auto", "odom"):
+            speed_source, sp_t, sp_v = "odom", fp.odom_t, fp.odom_v
+        elif fp.ack_speed and cl.speed_source in ("auto", "command"):
+            speed_source, sp_t, sp_v = "command", fp.ack_t, fp.ack_speed
         else:
             sp_t = None
         if cl.speed_source == "odom" and speed_source != "odom":
@@ -357,26 +392,61 @@ def plan_bag(bag: Bag, name: str, role: str, params: Params) -> BagPlan:
         else:
             why = "no steering command within pairing.target_tolerance_s of any scan"
         raise SteerfuseError(f"no pair left of {n_pairs} ({why})", file=path, topic=scan_topic)
+    return speed_source, drop, kept
+
+
+def _clock_offset(fp: _FirstPass, scan_stamps: np.ndarray, scan_topic: str | None) -> int:
+    """median(bag time - stamp) of the scans; stamps far off it are counted as damage."""
+    integ = fp.integ
+    bag_times = fp.bag_times
     lag = np.asarray(bag_times, np.int64) - scan_stamps
     offset = int(np.median(lag))
     far = np.abs(lag - offset) > round(integ.scan_stamp_tolerance_s * 1e9)
     if far.any():
         i = int(np.argmax(far))
-        bad.add(
+        fp.bad.add(
             scan_topic or "",
             "scan_stamp_vs_bag_time",
             int(far.sum()),
             int(bag_times[i]),
             f"stamp {scan_stamps[i] / 1e9:.6f}s, {(lag[i] - offset) / 1e9:+.3f}s off the bag clock",
         )
+    return offset
+
+
+def plan_bag(bag: Bag, name: str, role: str, params: Params) -> BagPlan:
+    """Read everything but the events of `bag` and decide its pairs (see module doc)."""
+    ex = params.extract
+    bag.verify_storage()
+    topics = resolve_topics(bag, params.topics, ex.pairing.steering_source)
+    notes = list(bag.notes) + topics.notes
+    path = str(bag.path)
+    fp = _read_first_pass(bag, topics, params)
+    scan_topic = topics.roles["scan"]
+    if len(fp.stamps) < 2:
+        raise SteerfuseError(
+            f"{len(fp.stamps)} scan(s) in the bag, a pair needs two", file=path, topic=scan_topic
+        )
+    assert fp.geometry is not None
+    scan_stamps = np.asarray(fp.stamps, np.int64)
+    if fp.zero_stamps:
+        _note(notes, path, f"{fp.zero_stamps} scans had a zero header stamp: bag time used")
+    camera, source = _camera(bag, fp, topics, params, notes)
+    n_pairs = len(scan_stamps) - 1
+    first, second = scan_stamps[:-1], scan_stamps[1:]
+    targets, found, gap, cmd_t = _targets(fp, topics, params, second)
+    speed_source, drop, kept = _cleanse(fp, params, first, second, found, notes, scan_topic)
+    offset = _clock_offset(fp, scan_stamps, scan_topic)
+    integ = ex.integrity
     checks = EventChecks(
-        width=width,
-        height=height,
+        width=camera.width,
+        height=camera.height,
         tolerance_ns=round(integ.event_time_tolerance_s * 1e9),
         clock_offset_ns=offset,
         clock_slew=integ.clock_slew,
         time_grid_ns=integ.event_time_grid_ns,
     )
+    ev_topic = topics.roles["events"]
     return BagPlan(
         path=path,
         name=name,
@@ -384,8 +454,8 @@ def plan_bag(bag: Bag, name: str, role: str, params: Params) -> BagPlan:
         flavour=bag.flavour,
         topics=topics,
         scan_stamps=scan_stamps,
-        scan_geometry=geometry,
-        beams=beams,
+        scan_geometry=fp.geometry,
+        beams=fp.beams,
         camera=camera,
         calibration_source=source,
         clock_offset_ns=offset,
@@ -399,10 +469,10 @@ def plan_bag(bag: Bag, name: str, role: str, params: Params) -> BagPlan:
             "scans": len(scan_stamps),
             "candidate_pairs": n_pairs,
             "steering_commands": len(cmd_t),
-            "odometry_messages": len(odom_t),
-            "zero_stamps": zero_stamps,
+            "odometry_messages": len(fp.odom_t),
+            "zero_stamps": fp.zero_stamps,
         },
-        violations=bad,
+        violations=fp.bad,
         event_checks=checks,
         event_messages=bag.topics[ev_topic].count if ev_topic else None,
     )
