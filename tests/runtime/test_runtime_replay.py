@@ -31,11 +31,8 @@ class Recording(SteeringRunner):
         self.frames: list[np.ndarray] = []
         self.depths: list[np.ndarray] = []
 
-    def event_frame(self, *args, **kwargs):
-        self.frames.append(super().event_frame(*args, **kwargs))
-        return self.frames[-1]
-
     def model_inputs(self, depth_prev, depth_curr, frame):
+        self.frames.append(np.array(frame))  # the pair's event frame, as the pairer made it
         self.depths.append(np.stack([depth_prev, depth_curr]))
         return super().model_inputs(depth_prev, depth_curr, frame)
 
