@@ -53,6 +53,32 @@ def open_session(path: str | Path, *, threads: int = 0) -> ort.InferenceSession:
         ) from None
 
 
+def check_events(x: Any, y: Any, polarity: Any, t_ns: Any) -> tuple[np.ndarray, ...]:
+    """One event packet's arrays, checked (one clear error for bad input): x, y, polarity as
+    uint8 0/1, t as int64 ns."""
+    x, y, polarity, t_ns = (np.asarray(a) for a in (x, y, polarity, t_ns))
+    n = len(t_ns)
+    if not (x.ndim == y.ndim == polarity.ndim == t_ns.ndim == 1) or not (
+        len(x) == len(y) == len(polarity) == n
+    ):
+        raise SteerfuseError(
+            f"event arrays must be 1-D of one length (x {x.shape}, y {y.shape}, "
+            f"polarity {polarity.shape}, t {t_ns.shape})"
+        )
+    for name, a in (("x", x), ("y", y), ("t", t_ns)):
+        if n and not np.issubdtype(a.dtype, np.integer):
+            raise SteerfuseError(f"event {name} must be integers, got {a.dtype}")
+    if n and (int(x.min()) < 0 or int(y.min()) < 0):
+        raise SteerfuseError("event x and y must not be negative")
+    if polarity.dtype == np.bool_:
+        polarity = polarity.view(np.uint8)
+    elif n and not np.issubdtype(polarity.dtype, np.integer):
+        raise SteerfuseError(f"event polarity must be 0/1 or bool, got {polarity.dtype}")
+    elif n and (int(polarity.min()) < 0 or int(polarity.max()) > 1):
+        raise SteerfuseError("event polarity must be 0 or 1")
+    return x, y, polarity.astype(np.uint8, copy=False), t_ns.astype(np.int64, copy=False)
+
+
 class SteeringRunner:
     """An exported steerfuse model and the preprocessing its metadata prescribes.
 
@@ -171,26 +197,7 @@ class SteeringRunner:
 
         Events outside the window or off the sensor are ignored, as extraction does.
         """
-        x, y, polarity, t_ns = (np.asarray(a) for a in (x, y, polarity, t_ns))
-        n = len(t_ns)
-        if not (x.ndim == y.ndim == polarity.ndim == t_ns.ndim == 1) or not (
-            len(x) == len(y) == len(polarity) == n
-        ):
-            raise SteerfuseError(
-                f"event arrays must be 1-D of one length (x {x.shape}, y {y.shape}, "
-                f"polarity {polarity.shape}, t {t_ns.shape})"
-            )
-        for name, a in (("x", x), ("y", y), ("t", t_ns)):
-            if n and not np.issubdtype(a.dtype, np.integer):
-                raise SteerfuseError(f"event {name} must be integers, got {a.dtype}")
-        if n and (int(x.min()) < 0 or int(y.min()) < 0):
-            raise SteerfuseError("event x and y must not be negative")
-        if polarity.dtype == np.bool_:
-            polarity = polarity.view(np.uint8)
-        elif n and not np.issubdtype(polarity.dtype, np.integer):
-            raise SteerfuseError(f"event polarity must be 0/1 or bool, got {polarity.dtype}")
-        elif n and (int(polarity.min()) < 0 or int(polarity.max()) > 1):
-            raise SteerfuseError("event polarity must be 0 or 1")
+        x, y, polarity, t_ns = check_events(x, y, polarity, t_ns)
         if int(t_end_ns) <= int(t_start_ns):
             raise SteerfuseError(
                 f"the event window must end after it starts ({t_start_ns} .. {t_end_ns} ns)"
@@ -199,8 +206,8 @@ class SteeringRunner:
             self._acc = EventAccumulator(self._spec, int(t_start_ns), int(t_end_ns))
         else:
             self._acc.reset(int(t_start_ns), int(t_end_ns))
-        if n:
-            self._acc.add(x, y, polarity.astype(np.uint8, copy=False), t_ns.astype(np.int64))
+        if len(t_ns):
+            self._acc.add(x, y, polarity, t_ns)
         return self._acc.frame()[0]
 
     def model_inputs(

@@ -31,7 +31,7 @@ import numpy as np
 from steerfuse.bags.events import Events
 from steerfuse.errors import SteerfuseError
 from steerfuse.preprocess.pairing import Pair, ScanPairer
-from steerfuse.runtime.runner import SteeringRunner
+from steerfuse.runtime.runner import SteeringRunner, check_events
 
 
 @dataclass(frozen=True)
@@ -44,7 +44,7 @@ class Command:
     stamp_ns: int | None = None  # stamp of the pair's second scan (steer only)
     scan_arrival_ns: int | None = None  # when that scan arrived (caller's clock)
     events: int = 0  # events in the window
-    compute_ms: float = 0.0  # depth map of the second scan + frame + inference
+    compute_ms: float = 0.0  # depth map of the second scan + normalisation + inference
     model_ms: float = 0.0  # onnxruntime alone
     reason: str = ""  # why a stop, e.g. "no scan for 0.12 s"
     first: bool = False  # first stop of a stall (say it once)
@@ -90,33 +90,6 @@ class _Scan:
     arrival_ns: int
     depth: np.ndarray
     depth_ms: float
-
-
-def _event_arrays(
-    x: np.ndarray, y: np.ndarray, polarity: np.ndarray, t_ns: np.ndarray
-) -> tuple[np.ndarray, ...]:
-    """A packet's arrays, checked (one clear error for the caller's bad input)."""
-    x, y, polarity, t_ns = (np.asarray(a) for a in (x, y, polarity, t_ns))
-    n = len(t_ns)
-    if not (x.ndim == y.ndim == polarity.ndim == t_ns.ndim == 1) or not (
-        len(x) == len(y) == len(polarity) == n
-    ):
-        raise SteerfuseError(
-            f"event arrays must be 1-D of one length (x {x.shape}, y {y.shape}, "
-            f"polarity {polarity.shape}, t {t_ns.shape})"
-        )
-    for name, a in (("x", x), ("y", y), ("t", t_ns)):
-        if n and not np.issubdtype(a.dtype, np.integer):
-            raise SteerfuseError(f"event {name} must be integers, got {a.dtype}")
-    if n and (int(x.min()) < 0 or int(y.min()) < 0):
-        raise SteerfuseError("event x and y must not be negative")
-    if polarity.dtype == np.bool_:
-        polarity = polarity.view(np.uint8)
-    elif n and not np.issubdtype(polarity.dtype, np.integer):
-        raise SteerfuseError(f"event polarity must be 0/1 or bool, got {polarity.dtype}")
-    elif n and (int(polarity.min()) < 0 or int(polarity.max()) > 1):
-        raise SteerfuseError("event polarity must be 0 or 1")
-    return x, y, polarity.astype(np.uint8, copy=False), t_ns.astype(np.int64, copy=False)
 
 
 class SteeringCore:
@@ -202,7 +175,7 @@ class SteeringCore:
     ) -> None:
         """One decoded event packet (its arrival on the caller's clock)."""
         self._last_events_ns = arrival_ns
-        x, y, polarity, t_ns = _event_arrays(x, y, polarity, t_ns)
+        x, y, polarity, t_ns = check_events(x, y, polarity, t_ns)
         stamp = int(t_ns[0]) if len(t_ns) else int(arrival_ns)
         self.pairer.add_events(Events(stamp, 0, 0, x, y, polarity, t_ns))
 
