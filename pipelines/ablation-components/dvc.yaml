@@ -39,7 +39,12 @@ stages:
       - src/steerfuse/data/storage.py
       - src/steerfuse/errors.py
       - src/steerfuse/models
-      - src/steerfuse/preprocess
+      - src/steerfuse/preprocess/__init__.py
+      - src/steerfuse/preprocess/contract.py
+      - src/steerfuse/preprocess/depth.py
+      - src/steerfuse/preprocess/events.py
+      - src/steerfuse/preprocess/geometry.py
+      - src/steerfuse/preprocess/normalise.py
       - src/steerfuse/tracking/__init__.py
       - src/steerfuse/tracking/runs.py
       - src/steerfuse/training/__init__.py
@@ -103,24 +108,22 @@ stages:
       - src/steerfuse/config/study.py
       - src/steerfuse/config/train.py
       - src/steerfuse/data/__init__.py
-      - src/steerfuse/data/alloc.py
       - src/steerfuse/data/cleansing.py
       - src/steerfuse/data/dataset.py
-      - src/steerfuse/data/extract.py
       - src/steerfuse/data/perturb.py
       - src/steerfuse/data/plan.py
+      - src/steerfuse/data/source.py
       - src/steerfuse/data/splits.py
       - src/steerfuse/data/storage.py
       - src/steerfuse/data/targets.py
       - src/steerfuse/data/topics.py
-      - src/steerfuse/data/windows.py
       - src/steerfuse/errors.py
       - src/steerfuse/models
       - src/steerfuse/plotting.py
       - src/steerfuse/preprocess
       - src/steerfuse/progress.py
       - src/steerfuse/runtime/__init__.py
-      - src/steerfuse/runtime/buffer.py
+      - src/steerfuse/runtime/accuracy.py
       - src/steerfuse/runtime/metadata.py
       - src/steerfuse/runtime/movie.py
       - src/steerfuse/runtime/replay.py
@@ -187,23 +190,21 @@ stages:
       - src/steerfuse/config/study.py
       - src/steerfuse/config/train.py
       - src/steerfuse/data/__init__.py
-      - src/steerfuse/data/alloc.py
       - src/steerfuse/data/cleansing.py
       - src/steerfuse/data/dataset.py
-      - src/steerfuse/data/extract.py
       - src/steerfuse/data/perturb.py
       - src/steerfuse/data/plan.py
+      - src/steerfuse/data/source.py
       - src/steerfuse/data/splits.py
       - src/steerfuse/data/storage.py
       - src/steerfuse/data/targets.py
       - src/steerfuse/data/topics.py
-      - src/steerfuse/data/windows.py
       - src/steerfuse/errors.py
       - src/steerfuse/plotting.py
       - src/steerfuse/preprocess
       - src/steerfuse/reports
       - src/steerfuse/runtime/__init__.py
-      - src/steerfuse/runtime/buffer.py
+      - src/steerfuse/runtime/accuracy.py
       - src/steerfuse/runtime/metadata.py
       - src/steerfuse/runtime/replay.py
       - src/steerfuse/runtime/runner.py

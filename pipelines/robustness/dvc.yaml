@@ -43,24 +43,22 @@ stages:
         - src/steerfuse/config/study.py
         - src/steerfuse/config/train.py
         - src/steerfuse/data/__init__.py
-        - src/steerfuse/data/alloc.py
         - src/steerfuse/data/cleansing.py
         - src/steerfuse/data/dataset.py
-        - src/steerfuse/data/extract.py
         - src/steerfuse/data/perturb.py
         - src/steerfuse/data/plan.py
+        - src/steerfuse/data/source.py
         - src/steerfuse/data/splits.py
         - src/steerfuse/data/storage.py
         - src/steerfuse/data/targets.py
         - src/steerfuse/data/topics.py
-        - src/steerfuse/data/windows.py
         - src/steerfuse/errors.py
         - src/steerfuse/models
         - src/steerfuse/plotting.py
         - src/steerfuse/preprocess
         - src/steerfuse/progress.py
         - src/steerfuse/runtime/__init__.py
-        - src/steerfuse/runtime/buffer.py
+        - src/steerfuse/runtime/accuracy.py
         - src/steerfuse/runtime/metadata.py
         - src/steerfuse/runtime/movie.py
         - src/steerfuse/runtime/replay.py
@@ -126,23 +124,21 @@ stages:
       - src/steerfuse/config/study.py
       - src/steerfuse/config/train.py
       - src/steerfuse/data/__init__.py
-      - src/steerfuse/data/alloc.py
       - src/steerfuse/data/cleansing.py
       - src/steerfuse/data/dataset.py
-      - src/steerfuse/data/extract.py
       - src/steerfuse/data/perturb.py
       - src/steerfuse/data/plan.py
+      - src/steerfuse/data/source.py
       - src/steerfuse/data/splits.py
       - src/steerfuse/data/storage.py
       - src/steerfuse/data/targets.py
       - src/steerfuse/data/topics.py
-      - src/steerfuse/data/windows.py
       - src/steerfuse/errors.py
       - src/steerfuse/plotting.py
       - src/steerfuse/preprocess
       - src/steerfuse/reports
       - src/steerfuse/runtime/__init__.py
-      - src/steerfuse/runtime/buffer.py
+      - src/steerfuse/runtime/accuracy.py
       - src/steerfuse/runtime/metadata.py
       - src/steerfuse/runtime/replay.py
       - src/steerfuse/runtime/runner.py

@@ -195,14 +195,15 @@ def _load_source(params: Params, variant: str, model: str | None, root: Path) ->
     _check_dataset(trained, data)
     manifest = read_manifest(data.path)
     try:
-        pre = preprocessing_from_manifest(manifest, trained.stats)
+        pre = preprocessing_from_manifest(
+            manifest, trained.stats, source=str(data.path / "manifest.json")
+        )
         notes = calibration_notes(manifest, pre)
     except (KeyError, TypeError, IndexError) as exc:
         raise SteerfuseError(
             f"the dataset manifest lacks {exc} (extracted by an older steerfuse?)",
             file=str(data.path / "manifest.json"),
         ) from None
-    pre.validate(str(data.path / "manifest.json"))
     depth, events, used = parity_pairs(data.path, trained.stats, params.export.parity_pairs)
     _check_shapes(trained.summary.get("input") or {}, depth, events, pre, data.path)
     return _Source(trained, data, pre, notes, depth, events, used)
