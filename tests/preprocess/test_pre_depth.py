@@ -16,6 +16,7 @@ from steerfuse.preprocess.depth import (
     depth_to_float,
     project_points,
     proximity,
+    scan_depth,
     scan_points,
     valid_returns,
 )
@@ -169,3 +170,30 @@ def test_pitch_moves_the_scan_line(pitch: float) -> None:
         depth_image(ranges, SCAN, camera(rpy=(0, pitch, 0), dist=np.zeros(5)), SPEC)
     )[0].mean()
     assert (moved < base) if pitch > 0 else (moved > base)
+
+
+@pytest.mark.parametrize("view", ["camera", "bev"])
+@pytest.mark.parametrize("downscale", [1, 4])
+def test_scan_depth_is_depth_image_and_bev_image_bit_for_bit(view: str, downscale: int) -> None:
+    """The precomputed path (`DepthProjector`, behind `scan_depth`) against the plain one."""
+    cam = camera(xyz=(0.05, 0.01, 0.06), rpy=(1.0, -0.5, 2.0))
+    spec = DepthSpec(width=-(-346 // downscale), height=-(-260 // downscale), downscale=downscale)
+    geom = ScanGeometry(-2.356194496154785, 0.004363323096185923, 0.02, 30.0)
+    rng = np.random.default_rng(downscale)
+    for i in range(40):
+        r = rng.uniform(0.0, 12.0, 1081)
+        r[rng.random(1081) < 0.1] = rng.choice([np.nan, np.inf, 0.01, 31.0])
+        if i % 2:
+            r = r.astype(np.float32)  # the LaserScan's own type
+        want = bev_image(r, geom, spec) if view == "bev" else depth_image(r, geom, cam, spec)
+        got = scan_depth(r, geom, cam, spec, view)
+        assert got.dtype == np.uint8 and np.array_equal(got, want)
+        assert np.count_nonzero(want) > 0
+    # another beam count through the same projector, and nothing in view at all
+    r = rng.uniform(0.5, 9.0, 721)
+    want = bev_image(r, geom, spec) if view == "bev" else depth_image(r, geom, cam, spec)
+    assert np.array_equal(scan_depth(r, geom, cam, spec, view), want)
+    empty = np.full(1081, np.nan)
+    assert not scan_depth(empty, geom, cam, spec, view).any()
+    with pytest.raises(ValueError, match="unknown depth view"):
+        scan_depth(empty, geom, cam, spec, "fisheye")

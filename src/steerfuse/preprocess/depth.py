@@ -13,7 +13,7 @@ Stored as uint8; `depth_to_float` is the one conversion to model input (value / 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import cv2
 import numpy as np
@@ -202,19 +202,126 @@ def bev_image(ranges: np.ndarray, scan: ScanGeometry, spec: DepthSpec) -> np.nda
     )
 
 
+class DepthProjector:
+    """`depth_image` / `bev_image` for one scan layout, camera and spec, with everything
+    that does not depend on the ranges computed once: beam directions, the pose, K and D as
+    float64 arrays, the field-of-view bounds. The car projects a scan per 25 ms; per call
+    only the ranges' own arithmetic is left, the very operations of `scan_points` and
+    `project_points` on the same values, so the maps are the same bit for bit.
+    """
+
+    def __init__(
+        self, scan: ScanGeometry, camera: CameraModel | None, spec: DepthSpec, view: str
+    ) -> None:
+        if view not in ("camera", "bev"):
+            raise ValueError(f"unknown depth view {view!r} (camera or bev)")
+        if view == "camera" and camera is None:
+            raise ValueError("the camera view needs a camera model")
+        self.scan, self.camera, self.spec, self.view = scan, camera, spec, view
+        self._beams = -1
+        if view == "camera":
+            self._RT = np.asarray(camera.R, np.float64).T
+            self._t = np.asarray(camera.t, np.float64)
+            self._t31 = self._t.reshape(3, 1)
+            self._K = np.asarray(camera.K, np.float64)
+            self._D = np.asarray(camera.D, np.float64)
+            self._rvec = camera.rvec
+            x0, x1, y0, y1 = camera.fov_bounds
+            mx, my = spec.fov_margin * (x1 - x0), spec.fov_margin * (y1 - y0)
+            self._box = (x0 - mx, x1 + mx, y0 - my, y1 + my)
+            self._fold = camera.fold_radius
+
+    def _directions(self, n: int) -> None:
+        # angle of beam i, as scan_points computes it for the beams it keeps
+        angles = self.scan.angle_min + self.scan.angle_increment * np.arange(n)
+        self._cos, self._sin = np.cos(angles), np.sin(angles)
+        self._beams = n
+
+    def points(self, ranges: np.ndarray) -> np.ndarray:
+        """`scan_points(ranges, scan, spec.max_range_m)`."""
+        r = np.asarray(ranges, np.float64)
+        if r.ndim != 1:
+            return scan_points(r, self.scan, self.spec.max_range_m)
+        if len(r) != self._beams:
+            self._directions(len(r))
+        ok = valid_returns(r, self.scan, self.spec.max_range_m)
+        idx = np.flatnonzero(ok)
+        rr = r[idx]
+        return np.stack([rr * self._cos[idx], rr * self._sin[idx], np.zeros_like(rr)], axis=1)
+
+    def _project(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """`project_points(p, camera, spec)`."""
+        spec = self.spec
+        cam = p @ self._RT + self._t
+        z = cam[:, 2]
+        front = z > spec.min_depth_m
+        xn = np.divide(cam[:, 0], z, out=np.zeros_like(z), where=front)
+        yn = np.divide(cam[:, 1], z, out=np.zeros_like(z), where=front)
+        x0, x1, y0, y1 = self._box
+        keep = front & (xn >= x0) & (xn <= x1) & (yn >= y0) & (yn <= y1)
+        if np.isfinite(self._fold):
+            keep &= np.hypot(xn, yn) < self._fold
+        if not keep.any():
+            return np.zeros((0, 2)), np.zeros(0)
+        uv, _ = cv2.projectPoints(
+            p[keep].reshape(-1, 1, 3), self._rvec, self._t31, self._K, self._D
+        )
+        return uv.reshape(-1, 2), z[keep]
+
+    def __call__(self, ranges: np.ndarray) -> np.ndarray:
+        """The stored (H', W') uint8 depth map of one scan."""
+        spec = self.spec
+        pts = self.points(ranges)
+        if self.view == "bev":
+            res = spec.bev_range_m / spec.height
+            rows = spec.height - 1 - np.floor(pts[:, 0] / res).astype(np.int64)
+            cols = np.floor(spec.width / 2 - pts[:, 1] / res).astype(np.int64)
+            ahead = pts[:, 0] >= 0
+            dist = np.hypot(pts[:, 0], pts[:, 1])
+            return _splat(
+                spec.height,
+                spec.width,
+                rows[ahead],
+                cols[ahead],
+                proximity(dist[ahead], spec.max_range_m),
+            )
+        uv, z = self._project(pts)
+        cols = np.floor(uv[:, 0] + 0.5).astype(np.int64)
+        rows = np.floor(uv[:, 1] + 0.5).astype(np.int64)
+        cam = self.camera
+        inside = (cols >= 0) & (cols < cam.width) & (rows >= 0) & (rows < cam.height)
+        f = spec.downscale
+        return _splat(
+            spec.height,
+            spec.width,
+            rows[inside] // f,
+            cols[inside] // f,
+            proximity(z[inside], spec.max_range_m),
+        )
+
+
+@lru_cache(maxsize=16)
+def depth_projector(
+    scan: ScanGeometry, camera: CameraModel | None, spec: DepthSpec, view: str
+) -> DepthProjector:
+    """The projector of one layout (cached: extraction and the car call it per scan; the
+    cache holds its camera, so an identity-hashed camera cannot be mistaken for another)."""
+    return DepthProjector(scan, camera if view == "camera" else None, spec, view)
+
+
 def scan_depth(
     ranges: np.ndarray, scan: ScanGeometry, camera: CameraModel, spec: DepthSpec, view: str
 ) -> np.ndarray:
     """The stored depth map of one scan in `view` ("camera" or "bev").
 
-    The one entry point extraction and the robustness study's re-projection share, so a
-    re-projected map with the nominal pose is the stored map, bit for bit.
+    The one entry point extraction, the car's runner and the robustness study's
+    re-projection share, so a re-projected map with the nominal pose is the stored map,
+    bit for bit. Goes through the cached `DepthProjector` of the layout (the same maps as
+    `depth_image` / `bev_image`, faster).
     """
-    if view == "bev":
-        return bev_image(ranges, scan, spec)
-    if view == "camera":
-        return depth_image(ranges, scan, camera, spec)
-    raise ValueError(f"unknown depth view {view!r} (camera or bev)")
+    if view not in ("camera", "bev"):
+        raise ValueError(f"unknown depth view {view!r} (camera or bev)")
+    return depth_projector(scan, camera, spec, view)(ranges)
 
 
 def depth_to_float(depth: np.ndarray) -> np.ndarray:
