@@ -38,6 +38,9 @@ class ExportParams:
     parity_rounding_factor: float = 4.0
     register: bool = True  # register the logged ONNX model in MLflow with alias `candidate`
     alias: str = "candidate"
+    # fused rows: both encoder branches as one trunk of grouped convolutions (horizontal
+    # fusion, export/branch_merge.py): half the operators, same arithmetic, parity-checked
+    merge_branches: bool = True
     quantization: QuantizationParams = field(default_factory=QuantizationParams)
 
     def __post_init__(self) -> None:
@@ -57,6 +60,14 @@ class RuntimeParams:
 
     target_fps: float = 260.0  # the paper's CPU figure for the default row
     threads: int = 0  # onnxruntime intra-op threads; 0 = onnxruntime's default (all cores)
+    # the session options of runtime/session.py (what `bench runtime --sweep` measures)
+    inter_threads: int = 1
+    execution: Literal["sequential", "parallel"] = "sequential"
+    spinning: bool = True
+    optimized_dir: str | None = None  # cache of onnxruntime's optimised graph for this CPU
+    # the slower-machine criterion: end to end >= this x a plain session's model alone
+    # (260 / 232.8: the target over the model alone measured before issue 17)
+    target_ratio: float = 1.12
     warmup: int = 20  # untimed runs before measuring
     repetitions: int = 200  # timed batch-1 runs
     # synthetic end-to-end input: events in one scan window (DAVIS346 at ~2 M ev/s, 40 Hz)
@@ -67,8 +78,10 @@ class RuntimeParams:
     def __post_init__(self) -> None:
         if self.target_fps <= 0:
             raise ValueError("target_fps must be positive")
-        if self.threads < 0:
-            raise ValueError("threads must not be negative")
+        if self.threads < 0 or self.inter_threads < 0:
+            raise ValueError("threads and inter_threads must not be negative")
+        if self.target_ratio <= 0:
+            raise ValueError("target_ratio must be positive")
         if self.warmup < 0 or self.repetitions < 1:
             raise ValueError("warmup must be >= 0 and repetitions >= 1")
         if self.bench_events_per_window < 0:

@@ -30,6 +30,7 @@ from steerfuse import tracking
 from steerfuse.atomic import atomic_path
 from steerfuse.config import Params
 from steerfuse.errors import SteerfuseError
+from steerfuse.export.branch_merge import export_module
 from steerfuse.export.metadata import build_metadata
 from steerfuse.export.onnx_file import check_onnx, export_onnx
 from steerfuse.export.parity import parity
@@ -298,8 +299,11 @@ def export_variant(
             checkpoint_sha256=file_sha256(ckpt),
         )
         t0 = time.perf_counter()
+        # the exported graph (encoder branches merged, export.merge_branches); parity below
+        # holds it to the unmerged checkpoint `net`
+        graph, merged = export_module(trained.module.network, merge=ex.merge_branches)
         weights = export_onnx(
-            net, ex_d, ex_e, tmp_onnx, opset=ex.opset, metadata=metadata, name=variant
+            graph, ex_d, ex_e, tmp_onnx, opset=ex.opset, metadata=metadata, name=variant
         )
         export_s = time.perf_counter() - t0
         check_onnx(tmp_onnx)
@@ -322,6 +326,7 @@ def export_variant(
             "external_data": False,
             "opset": ex.opset,
             "dynamic_batch": True,
+            "merged_branches": merged,
             "checker": "passed",
             "parity": result,
             "export_seconds": round(export_s, 3),
