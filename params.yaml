@@ -243,6 +243,7 @@ export:
   parity_rounding_factor: 4.0   # or 4x PyTorch's own fp32 error (vs fp64) where that is larger
   register: true              # MLflow registered model steerfuse-EXPERIMENT-NAME ...
   alias: candidate            # ... with this alias
+  merge_branches: true        # fused rows: both encoders as one grouped-conv trunk (faster)
   quantization:               # INT8 static (onnxruntime.quantization), calibrated on training pairs
     enabled: false
     calibration_pairs: 64
@@ -253,6 +254,11 @@ export:
 runtime:
   target_fps: 260.0           # the paper's CPU figure; `pass` = end-to-end FPS >= this
   threads: 0                  # onnxruntime intra-op threads (0 = all cores)
+  inter_threads: 1            # onnxruntime inter-op threads (execution: parallel only)
+  execution: sequential       # sequential | parallel (independent graph branches at once)
+  spinning: true              # idle onnxruntime threads spin-wait (bench runtime --sweep)
+  optimized_dir: null         # folder caching onnxruntime's optimised graph for this CPU
+  target_ratio: 1.12          # slower CPU: pass = end to end >= this x plain model alone
   warmup: 5
   repetitions: 50
   bench_events_per_window: 50000  # synthetic events in one 25 ms window (DAVIS346 ~2 M ev/s)

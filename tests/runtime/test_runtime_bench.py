@@ -46,7 +46,17 @@ def test_json_figures_beside_pytorch_eager_written_and_logged(
     for key in KEYS:
         assert key in res, key
     assert res["target_fps"] == 260.0 and res["repetitions"] == 5 and res["threads"] == 1
-    assert res["pass"] is (res["end_to_end_fps"] >= 260.0)
+    by_ratio = res["end_to_end_fps"] >= res["target_ratio"] * res["plain_fps"]
+    assert res["pass"] is (res["end_to_end_fps"] >= 260.0 or by_ratio)
+    assert res["vs"] == "plain" and res["baseline"] is None and res["sweep_fps"] == {}
+    assert res["end_to_end_vs_plain_model"] == pytest.approx(
+        res["end_to_end_fps"] / res["plain_fps"]
+    )
+    # per-scan latency: arrival -> steering, against the 25 ms period
+    lat = res["scan_latency_ms"]
+    assert 0 < lat["p50"] <= lat["p99"] <= lat["max"] and res["scan_period_ms"] == 25.0
+    assert 0 <= res["over_period_share"] <= 1
+    assert res["session"]["threads"] == 1 and res["session"]["execution"] == "sequential"
     assert res["model_pass"] is (res["fps"] >= 260.0)
     assert 0 < res["latency_ms_p50"] <= res["latency_ms_p99"]
     assert res["end_to_end_fps"] < res["fps"] * 1.5  # preprocessing can only add time (noise aside)
@@ -70,12 +80,19 @@ def test_text_output_and_the_int8_model(workspace, capsys) -> None:
         "--params",
         str(workspace.params_file),
     ]
-    assert main([*args, "--no-torch", "--no-mlflow", "--repetitions", "2", "--warmup", "0"]) == 0
+    extra = ["--baseline", str(workspace.onnx), "--sweep"]
+    assert (
+        main([*args, *extra, "--no-torch", "--no-mlflow", "--repetitions", "2", "--warmup", "0"])
+        == 0
+    )
     text = capsys.readouterr().out
     assert (
         "onnxruntime" in text
         and "end to end" in text
-        and "target       260 FPS end to end:" in text
+        and "target       260 FPS end to end or 1.12x the plain model alone:" in text
+        and "per scan     latency p50" in text
+        and "the baseline_plain model alone" in text
+        and "sweep        no_spinning" in text
     )
 
 

@@ -23,6 +23,7 @@ from steerfuse.config import Params
 from steerfuse.config.drive import DriveStart
 from steerfuse.errors import SteerfuseError
 from steerfuse.runtime.runner import SteeringRunner
+from steerfuse.runtime.session import SessionConfig
 from steerfuse.sim.track import track_names
 
 EXPERT = "expert"
@@ -78,7 +79,7 @@ def drive_row(
         path = Path(model)
         if path.suffix != ".onnx":
             raise SteerfuseError("not an .onnx model file", file=str(path))
-        runner = SteeringRunner(path, threads=params.runtime.threads)
+        runner = SteeringRunner(path, session=SessionConfig.from_params(params.runtime))
         check_model_fits(runner, params)
     camera = runner is not None and uses_events(runner)
     period_ms = 1e3 / params.sim.lidar.rate_hz

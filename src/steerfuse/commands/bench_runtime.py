@@ -30,6 +30,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="N",
         help="events per window (default: runtime.bench_events_per_window)",
     )
+    parser.add_argument(
+        "--baseline",
+        metavar="FILE",
+        help="also time this export in a plain session (e.g. exported with "
+        "export.merge_branches: false); `pass` by ratio is then against it",
+    )
+    parser.add_argument(
+        "--sweep",
+        action="store_true",
+        help="also time further session options (model alone) and overlapped preprocessing",
+    )
     parser.add_argument("--no-torch", action="store_true", help="skip the PyTorch eager comparison")
     parser.add_argument(
         "--no-mlflow", action="store_true", help="do not log the figures to the row's MLflow run"
@@ -126,7 +137,11 @@ def run(args: argparse.Namespace) -> int:
         raise SteerfuseError("--threads, --warmup, --events must be >= 0 and --repetitions >= 1")
     if args.out and Path(args.out).is_dir():
         raise SteerfuseError("is a folder, not a file", file=args.out)
-    runner = SteeringRunner(args.model, threads=threads)
+    from steerfuse.runtime.session import SessionConfig
+
+    if args.baseline and not Path(args.baseline).is_file():
+        raise SteerfuseError("no such model file", file=args.baseline)
+    runner = SteeringRunner(args.model, session=SessionConfig.from_params(rt, threads=threads))
     # one line per phase: onnxruntime + the runner, PyTorch eager, the record (file, MLflow)
     progress = Progress("bench runtime", 3, unit="phases")
     res = benchmark(
@@ -136,6 +151,10 @@ def run(args: argparse.Namespace) -> int:
         events_per_window=events,
         target_fps=rt.target_fps,
         threads=threads,
+        target_ratio=rt.target_ratio,
+        baseline=args.baseline,
+        sweep=args.sweep,
+        overlap=args.sweep,
     )
     progress.update()
     if rt.torch_eager and not args.no_torch:
@@ -176,6 +195,23 @@ def run(args: argparse.Namespace) -> int:
         f"end to end   {res['end_to_end_fps']:.1f} FPS (depth map {pre['depth_map']:.2f} ms, event frame "
         f"{pre['event_frame']:.2f} ms, normalise {pre['normalise']:.2f} ms; {events} events/window)",
     ]
+    lat = res["scan_latency_ms"]
+    lines.append(
+        f"per scan     latency p50 {lat['p50']:.2f} ms, p99 {lat['p99']:.2f} ms (arrival -> "
+        f"steering); {100 * res['over_period_share']:.1f}% over the {res['scan_period_ms']:g} ms period"
+    )
+    base = f"baseline {res['baseline_plain_fps']:.1f}, " if res.get("baseline_plain_fps") else ""
+    lines.append(
+        f"plain        model alone {res['plain_fps']:.1f} FPS ({base}end to end "
+        f"{res['end_to_end_vs_plain_model']:.2f}x the {res['vs']} model alone)"
+    )
+    for name, value in res["sweep_fps"].items():
+        lines.append(f"sweep        {name} {value:.1f} FPS model alone")
+    if res.get("overlap_fps"):
+        lines.append(
+            f"sweep        overlap (preprocessing k+1 during inference k) "
+            f"{res['overlap_fps']:.1f} FPS end to end"
+        )
     if res.get("torch_eager_fps"):
         lines.append(
             f"pytorch      eager {res['torch_eager_fps']:.1f} FPS -> onnxruntime {res['ort_vs_torch_eager']:.2f}x"
@@ -184,8 +220,8 @@ def run(args: argparse.Namespace) -> int:
         lines.append(f"pytorch      {res.get('torch_eager_note', 'skipped')}")
     verdict = "PASS" if res["pass"] else "FAIL"
     lines.append(
-        f"target       {res['target_fps']:g} FPS end to end: {verdict} "
-        f"({res['end_to_end_fps']:.1f}; model alone {res['fps']:.1f})"
+        f"target       {res['target_fps']:g} FPS end to end or {res['target_ratio']:g}x the "
+        f"plain model alone: {verdict} ({res['end_to_end_fps']:.1f}; model alone {res['fps']:.1f})"
     )
     m = res["machine"]
     lines.append(

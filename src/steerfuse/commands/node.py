@@ -47,7 +47,10 @@ def run(args: argparse.Namespace) -> int:
     if threads < 0:
         raise SteerfuseError(f"--threads must not be negative, got {threads}")
     import_rospy()  # a missing ROS is one clear error before the model is loaded
-    runner = SteeringRunner(args.model, threads=threads)
+    from steerfuse.runtime.session import SessionConfig
+
+    session = SessionConfig.from_params(params.runtime, threads=threads)
+    runner = SteeringRunner(args.model, session=session)
     summary = Ros1Node(runner, params.node).run(args.summary)
     print(f"steerfuse node: {json.dumps(summary)}")
     return 0

@@ -60,7 +60,10 @@ def run(args: argparse.Namespace) -> int:
         raise SteerfuseError(f"--threads must not be negative, got {threads}")
     if args.csv and Path(args.csv).is_dir():
         raise SteerfuseError("is a folder, not a file", file=args.csv)
-    runner = SteeringRunner(args.model, threads=threads)
+    from steerfuse.runtime.session import SessionConfig
+
+    session = SessionConfig.from_params(params.runtime, threads=threads)
+    runner = SteeringRunner(args.model, session=session)
     result = replay_bag(runner, args.bag, params, strict=strict)
     s = result.summary
     if args.csv:

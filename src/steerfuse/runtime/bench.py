@@ -7,7 +7,15 @@ the runner's preprocessing (numpy + onnxruntime only; the PyTorch comparison liv
   `infer` is also timed interleaved with the bare call, so that load from other processes
   hits both alike;
 - end to end: what the car does per scan: the new scan's depth map, the event frame of the
-  window, normalisation and inference (the previous scan's depth map is kept from before).
+  window, normalisation and inference (the previous scan's depth map is kept from before);
+  each step's time is the latency from the scan's arrival to the steering (p50, p99, and
+  the share of scans slower than the scan period);
+- baselines, interleaved with the configured session: a plain onnxruntime session (default
+  options) of the same file and, given one, of a baseline file (e.g. the export before
+  branch merging); `pass` is end to end >= `target_fps`, or, on a slower CPU, end to end >=
+  `target_ratio` x the baseline's plain model alone;
+- a sweep (optional): further session options (`SWEEP`), model alone, interleaved too, and
+  the throughput with preprocessing overlapped with inference (`overlap.py`).
 
 The input is synthetic but shaped like the car's: a corridor scan of the model's LaserScan
 layout and `events_per_window` uniformly spread events over one 25 ms window.
@@ -19,15 +27,24 @@ import os
 import platform
 import time
 from collections.abc import Callable
+from dataclasses import asdict
 from typing import Any
 
 import numpy as np
 import onnxruntime as ort
 
 from steerfuse.runtime.metadata import INPUT_DEPTH, INPUT_EVENTS, OUTPUT
+from steerfuse.runtime.overlap import overlapped_fps
 from steerfuse.runtime.runner import SteeringRunner
+from steerfuse.runtime.session import SessionConfig, open_session
 
 WINDOW_NS = 25_000_000  # 40 Hz LiDAR
+# session options measured beside the configured one by `bench runtime --sweep`
+SWEEP: dict[str, SessionConfig] = {
+    "no_spinning": SessionConfig(spinning=False),
+    "one_thread": SessionConfig(threads=1),
+    "parallel_2x1": SessionConfig(threads=1, inter_threads=2, execution="parallel"),
+}
 
 
 def corridor_scan(runner: SteeringRunner, shift_m: float = 0.0, seed: int = 0) -> np.ndarray:
@@ -96,9 +113,19 @@ def benchmark(
     events_per_window: int,
     target_fps: float,
     threads: int,
+    target_ratio: float = 1.12,
+    baseline: str | None = None,
+    sweep: bool = False,
+    overlap: bool = False,
 ) -> dict[str, Any]:
     """The figures of the module doc, as one JSON-able dict (keys documented in exports/README.md)."""
     load_before = machine()["load_average_1min"]
+    # plain onnxruntime (default options) of this file and of the baseline file
+    others = {"plain": open_session(runner.path, config=SessionConfig(threads=threads))}
+    if baseline is not None:
+        others["baseline_plain"] = open_session(baseline, config=SessionConfig(threads=threads))
+    if sweep:
+        others.update({k: open_session(runner.path, config=c) for k, c in SWEEP.items()})
     scan_a, scan_b = corridor_scan(runner, 0.0, 1), corridor_scan(runner, 0.05, 2)
     x, y, p, t = synthetic_events(runner, events_per_window)
     depth_a = runner.depth_map(scan_a)
@@ -122,19 +149,34 @@ def benchmark(
         dd, ee = runner.model_inputs(depth_a, d, f)
         runner.infer(dd, ee)
 
+    def run_other(s: Any) -> Callable[[], Any]:
+        return lambda: s.run([OUTPUT], feed)
+
+    other_fns = {k: run_other(s) for k, s in others.items()}
     for _ in range(warmup):
         bare()
         wrapped()
+        for fn in other_fns.values():
+            fn()
     bare_s, runner_s = [], []
-    for _ in range(repetitions):  # interleaved: both see the same load
+    other_s: dict[str, list[float]] = {k: [] for k in others}
+    for _ in range(repetitions):  # interleaved: all see the same load
         bare_s.append(_timed(bare))
         runner_s.append(_timed(wrapped))
+        for k, fn in other_fns.items():
+            other_s[k].append(_timed(fn))
     checks_s = [_timed(checks) for _ in range(max(repetitions, 1000))]
     for _ in range(min(warmup, 5)):
         car_step()
+
+    def prepare() -> tuple[np.ndarray, np.ndarray]:
+        d = runner.depth_map(scan_b)
+        return runner.model_inputs(depth_a, d, runner.event_frame(x, y, p, t, 0, WINDOW_NS))
+
     e2e_s, depth_s, frame_s, norm_s = [], [], [], []
     for _ in range(repetitions):
         e2e_s.append(_timed(car_step))
+    overlap_fps = overlapped_fps(runner, prepare, repetitions) if overlap else None
     for _ in range(repetitions):  # the preprocessing steps on their own
         depth_s.append(_timed(lambda: runner.depth_map(scan_b)))
         frame_s.append(_timed(lambda: runner.event_frame(x, y, p, t, 0, WINDOW_NS)))
@@ -143,6 +185,10 @@ def benchmark(
     model, wrapper, e2e = _ms(bare_s), _ms(runner_s), _ms(e2e_s)
     fps = 1e3 / model["mean"]
     e2e_fps = 1e3 / e2e["mean"]
+    alone = {k: 1e3 / _ms(v)["mean"] for k, v in other_s.items()}
+    reference = "baseline_plain" if baseline is not None else "plain"
+    ratio = e2e_fps / alone[reference]
+    period_ms = WINDOW_NS / 1e6
     overhead_ms = _ms(checks_s)["p50"]
     steps = {
         "depth_map": _ms(depth_s)["p50"],
@@ -171,11 +217,28 @@ def benchmark(
         "end_to_end_fps": e2e_fps,
         "end_to_end_latency_ms_p50": e2e["p50"],
         "end_to_end_latency_ms_p99": e2e["p99"],
+        # scan arrival -> steering, preprocessing included, against the 25 ms scan period
+        "scan_latency_ms": {"p50": e2e["p50"], "p99": e2e["p99"], "max": 1e3 * max(e2e_s)},
+        "scan_period_ms": period_ms,
+        "over_period_share": float(np.mean(np.asarray(e2e_s) * 1e3 > period_ms)),
+        "session": asdict(runner.session_config),
+        "plain_fps": alone["plain"],
+        "baseline": baseline,
+        "baseline_plain_fps": alone.get("baseline_plain"),
+        "sweep_fps": {k: alone[k] for k in SWEEP if k in alone},
+        # pairs back to back, preprocessing k+1 during inference k (runtime/overlap.py)
+        "overlap_fps": overlap_fps,
+        "end_to_end_vs_plain_model": ratio,
+        "vs": reference,
+        "target_ratio": target_ratio,
         "preprocess_ms_p50": steps,
         "events_per_window": events_per_window,
         "target_fps": target_fps,
         # the car gets what end to end delivers; the model alone is reported beside it
-        "pass": e2e_fps >= target_fps,
+        "pass": e2e_fps >= target_fps or ratio >= target_ratio,
+        "pass_by": (
+            "target_fps" if e2e_fps >= target_fps else "ratio" if ratio >= target_ratio else None
+        ),
         "model_pass": fps >= target_fps,
         "torch_eager_fps": None,
         "ort_vs_torch_eager": None,

@@ -2,7 +2,7 @@
 
 numpy + onnxruntime (+ OpenCV through the shared preprocessing) only. Every step is the
 extraction's and the training's own code (`steerfuse.preprocess`): scan -> depth map
-(`depth_image` / `bev_image`), events -> stored frame (`EventAccumulator`), stored -> float
+(`scan_depth`, as extraction), events -> stored frame (`EventAccumulator`), stored -> float
 (`depth_to_float`, `frame_to_float`), then the training normalisation (`normalise_pair`),
 with every setting read from the model's metadata. Inputs are checked on the way in, so bad
 data fails as one clear `SteerfuseError` rather than deep inside onnxruntime.
@@ -17,7 +17,7 @@ import numpy as np
 import onnxruntime as ort
 
 from steerfuse.errors import SteerfuseError
-from steerfuse.preprocess.depth import bev_image, depth_image, depth_to_float
+from steerfuse.preprocess.depth import depth_to_float, scan_depth
 from steerfuse.preprocess.events import EventAccumulator, frame_to_float
 from steerfuse.preprocess.normalise import normalise_pair
 from steerfuse.runtime.metadata import (
@@ -28,6 +28,8 @@ from steerfuse.runtime.metadata import (
     Preprocessing,
     read_metadata,
 )
+from steerfuse.runtime.session import SessionConfig
+from steerfuse.runtime.session import open_session as _open
 
 
 def _first_line(exc: BaseException) -> str:
@@ -35,37 +37,33 @@ def _first_line(exc: BaseException) -> str:
     return text.splitlines()[0]
 
 
-def open_session(path: str | Path, *, threads: int = 0) -> ort.InferenceSession:
-    """A CPU onnxruntime session; a missing or non-ONNX file is one clear error."""
-    path = Path(path)
-    if not path.is_file():
-        raise SteerfuseError("no such model file", file=str(path))
-    options = ort.SessionOptions()
-    options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
-    options.intra_op_num_threads = threads
-    options.inter_op_num_threads = 1
-    options.log_severity_level = 3  # errors only; the message is ours
-    try:
-        return ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
-    except Exception as exc:  # onnxruntime raises its own exception types (Fail, InvalidProtobuf)
-        raise SteerfuseError(
-            f"not a loadable ONNX model (onnxruntime: {_first_line(exc)})", file=str(path)
-        ) from None
+def open_session(
+    path: str | Path, *, threads: int = 0, config: SessionConfig | None = None
+) -> ort.InferenceSession:
+    """A CPU onnxruntime session (`config`, else the default options with `threads`)."""
+    return _open(path, config or SessionConfig(threads=threads))
 
 
 class SteeringRunner:
     """An exported steerfuse model and the preprocessing its metadata prescribes.
 
     `expect`: the preprocessing the caller's pipeline is set up for (e.g. from its params);
-    any difference from the model's metadata is refused.
+    any difference from the model's metadata is refused. `session`: the onnxruntime options
+    (`SessionConfig.from_params(params.runtime)`); without it the defaults with `threads`.
     """
 
     def __init__(
-        self, model: str | Path, *, threads: int = 0, expect: Preprocessing | None = None
+        self,
+        model: str | Path,
+        *,
+        threads: int = 0,
+        expect: Preprocessing | None = None,
+        session: SessionConfig | None = None,
     ) -> None:
         self.path = Path(model)
         source = str(self.path)
-        self.session = open_session(self.path, threads=threads)
+        self.session_config = session or SessionConfig(threads=threads)
+        self.session = _open(self.path, self.session_config)
         meta = self.session.get_modelmeta()
         self.metadata: dict[str, str] = dict(meta.custom_metadata_map)
         self.preprocessing = read_metadata(self.metadata, source=source)
@@ -154,9 +152,8 @@ class SteeringRunner:
             )
         if not np.issubdtype(r.dtype, np.floating):
             raise SteerfuseError(f"scan ranges must be floating point (metres), got {r.dtype}")
-        if self.preprocessing.view == "bev":
-            return bev_image(r, self._scan, self._dspec)
-        return depth_image(r, self._scan, self._camera, self._dspec)
+        # the extraction's own entry point: one definition of the maps for training and car
+        return scan_depth(r, self._scan, self._camera, self._dspec, self.preprocessing.view)
 
     def event_frame(
         self,
