@@ -21,6 +21,10 @@ def run(args: argparse.Namespace) -> int:
         from steerfuse.report import write_table1
 
         written = write_table1(params, root=args.root)
+    elif params.study.kind == "deploy":
+        from steerfuse.report_deploy import write_deploy_report
+
+        written = write_deploy_report(params, root=args.root)
     elif params.study.kind == "closedloop":
         from steerfuse.closedloop.report import write_closed_loop_report
 

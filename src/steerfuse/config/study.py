@@ -7,7 +7,9 @@ dataset, recipe and code, and names what it changes:
   some settings changed (`set`, dotted keys such as `model.latent_rank`) and is named by its
   key (`r16`), which names its model folder, metrics file and MLflow run;
 - the robustness study (`kind: robustness`) lists the main pipeline's trained `variants` to
-  evaluate under the `robustness:` grid.
+  evaluate under the `robustness:` grid;
+- the resolution study (`kind: deploy`) lists `resolutions`: name -> that resolution's own
+  parameter file (its `extract.downscale` and folders), every stage run with that file.
 
 `kind: table1` (the default, no `study:` section) is the main pipeline.
 """
@@ -21,13 +23,14 @@ from typing import Any, Literal
 
 from steerfuse.errors import SteerfuseError
 
-StudyKind = Literal["table1", "latent", "components", "robustness", "closedloop"]
+StudyKind = Literal["table1", "latent", "components", "robustness", "closedloop", "deploy"]
 STUDY_NAMES = {
     "table1": "table1",
     "latent": "ablation-latent",
     "components": "ablation-components",
     "robustness": "robustness",
     "closedloop": "closed-loop",
+    "deploy": "deploy",
 }
 _RUN_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 # what a run may change: how the network is built and trained, nothing about the data
@@ -58,6 +61,8 @@ class StudyParams:
     title: str = ""
     runs: dict[str, StudyRun] = field(default_factory=dict)
     variants: tuple[str, ...] = ()
+    # kind deploy: resolution name -> its parameter file (relative to the repository root)
+    resolutions: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         for name in self.runs:
@@ -67,7 +72,11 @@ class StudyParams:
             raise ValueError(f"a {self.kind} study needs runs")
         if self.kind in ("robustness", "closedloop") and not self.variants:
             raise ValueError(f"a {self.kind} study needs variants")
-        if self.kind in ("table1", "robustness", "closedloop") and self.runs:
+        if self.kind == "deploy" and (not self.resolutions or len(self.variants) != 1):
+            raise ValueError("a deploy study needs resolutions and exactly one variant")
+        if self.kind != "deploy" and self.resolutions:
+            raise ValueError("resolutions belong to the deploy study")
+        if self.kind in ("table1", "robustness", "closedloop", "deploy") and self.runs:
             raise ValueError(f"runs belong to the training studies, not to kind {self.kind}")
 
     @property
