@@ -60,7 +60,7 @@ def test_an_optimised_graph_is_saved_once_then_loaded_unchanged(workspace, tmp_p
     opts = second.session.get_session_options()
     assert opts.graph_optimization_level == ort.GraphOptimizationLevel.ORT_DISABLE_ALL
     assert second.preprocessing == first.preprocessing  # the metadata survives
-    plain = open_session(workspace.onnx, threads=1)
+    plain = open_session(workspace.onnx, SessionConfig(threads=1))
     d, e = _inputs(first)
     ref = plain.run(None, {"depth": d, "events": e})[0]
     np.testing.assert_allclose(second.infer(d, e), ref, rtol=0, atol=1e-4)
