@@ -153,29 +153,27 @@ def benchmark(
         return lambda: s.run([OUTPUT], feed)
 
     other_fns = {k: run_other(s) for k, s in others.items()}
+    # every figure compared with another is timed in one loop, in a fresh random order each
+    # repetition: under load the first call of a round measurably fares better than the last
+    timed = {"model": bare, "runner": wrapped, "end_to_end": car_step, **other_fns}
     for _ in range(warmup):
-        bare()
-        wrapped()
-        for fn in other_fns.values():
+        for fn in timed.values():
             fn()
-    bare_s, runner_s = [], []
-    other_s: dict[str, list[float]] = {k: [] for k in others}
-    for _ in range(repetitions):  # interleaved: all see the same load
-        bare_s.append(_timed(bare))
-        runner_s.append(_timed(wrapped))
-        for k, fn in other_fns.items():
-            other_s[k].append(_timed(fn))
+    samples: dict[str, list[float]] = {k: [] for k in timed}
+    order = np.random.default_rng(0)
+    names = list(timed)
+    for _ in range(repetitions):
+        for k in order.permutation(names):
+            samples[str(k)].append(_timed(timed[str(k)]))
+    bare_s, runner_s, e2e_s = samples["model"], samples["runner"], samples["end_to_end"]
+    other_s = {k: samples[k] for k in other_fns}
     checks_s = [_timed(checks) for _ in range(max(repetitions, 1000))]
-    for _ in range(min(warmup, 5)):
-        car_step()
 
     def prepare() -> tuple[np.ndarray, np.ndarray]:
         d = runner.depth_map(scan_b)
         return runner.model_inputs(depth_a, d, runner.event_frame(x, y, p, t, 0, WINDOW_NS))
 
-    e2e_s, depth_s, frame_s, norm_s = [], [], [], []
-    for _ in range(repetitions):
-        e2e_s.append(_timed(car_step))
+    depth_s, frame_s, norm_s = [], [], []
     overlap_fps = overlapped_fps(runner, prepare, repetitions) if overlap else None
     for _ in range(repetitions):  # the preprocessing steps on their own
         depth_s.append(_timed(lambda: runner.depth_map(scan_b)))
