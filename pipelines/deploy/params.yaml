@@ -7,10 +7,15 @@
 #   dvc repro pipelines/deploy/dvc.yaml
 #   steerfuse report --params pipelines/deploy/params.yaml     # the report alone
 #
-# Recipe, sized to the study's 30-minute training budget on 2 cores (measured with
-# `steerfuse bench train --variants ours`, see the numbers below): the bench profile's data
-# (seven 20 s recordings) and batch 16, but STEPS steps at every resolution, so that the
-# three points differ by resolution only.
+# Recipe, sized to the study's 30-minute training budget on 2 cores: the bench profile's
+# data (seven 20 s recordings) and batch 16, but 96 steps (768 pairs an epoch, 2 epochs) at
+# every resolution, so that the three points differ by resolution only. The bench recipe's
+# 350 steps do not fit: a step costs ~0.6 s at 87x65 on 2 idle cores (profiles/bench.yaml:
+# ~8.7 s for all 11 rows), and convolution cost grows with the pixels, x4 at 173x130 and
+# x16 at 346x260 (~10 s), so 96 steps are ~21 min of training plus evaluation, export and
+# benchmark (projected, not measured idle: `steerfuse bench train --variants ours --params
+# pipelines/deploy/ds1.yaml` re-measures it; on 18 Dec 2026 at load average ~11 one 87x65
+# step took 42.8 s on the shared 2 cores, which says nothing about an idle machine).
 extends: ../../profiles/bench.yaml
 
 paths:
@@ -30,7 +35,7 @@ train:
   seeds: [0]
   epochs: 2
   batch_size: 16
-  max_train_pairs: 320      # 20 steps an epoch: 40 steps per resolution (see above)
+  max_train_pairs: 768      # 48 steps an epoch: 96 steps per resolution (see above)
 
 export:
   register: false
