@@ -2,9 +2,10 @@
 
 Never imports torch, Lightning, MLflow or onnx (a test enforces it). Public API:
 
-- `SteeringRunner(model, *, threads=0, expect=None)`: `predict(ranges_prev, ranges_curr, x, y,
-  polarity, t_ns, t_start_ns, t_end_ns) -> degrees`; the steps `depth_map`, `event_frame`,
-  `model_inputs`, `infer` for callers that keep state between scans.
+- `SteeringRunner(model, *, threads=0, expect=None, session=None)`: `predict(ranges_prev,
+  ranges_curr, x, y, polarity, t_ns, t_start_ns, t_end_ns) -> degrees`; the steps
+  `depth_map`, `event_frame`, `model_inputs`, `infer` for callers that keep state between
+  scans. `session`: a `steerfuse.runtime.session.SessionConfig` (the `runtime:` options).
 - `Preprocessing`, `read_metadata`: the model's metadata record (runtime/metadata.py).
 - `EventBuffer`: raw events held until their window is taken.
 - `steerfuse.runtime.stream.SteeringCore`: the transport-free core (scans and event packets in,
@@ -13,7 +14,9 @@ Never imports torch, Lightning, MLflow or onnx (a test enforces it). Public API:
   `steerfuse.runtime.live.LiveDecoder`: raw live message bytes -> its inputs, sensor checks.
 - `steerfuse.runtime.replay.replay_bag(runner, bag, params)`: a recording through the runner
   (`steerfuse run`; imported on demand, it pulls in the bag reader).
-- `steerfuse.runtime.bench.benchmark(runner, ...)`: `steerfuse bench runtime`.
+- `steerfuse.runtime.bench.benchmark(runner, ...)`: `steerfuse bench runtime`;
+  `steerfuse.runtime.overlap.run_overlapped`: pairs back to back, preprocessing k+1 during
+  inference k.
 """
 
 from steerfuse.runtime.buffer import EventBuffer
