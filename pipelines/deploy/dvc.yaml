@@ -124,9 +124,9 @@ stages:
       - pipelines/deploy/ds1/metrics
       - src/steerfuse/report_deploy.py
     params:
+      - runtime.target_fps
       - pipelines/deploy/params.yaml:
           - study
-          - runtime.target_fps
     outs:
       - ${paths.reports}/deploy.md:
           cache: false
