@@ -235,6 +235,7 @@ stages:
       - src/steerfuse/runtime/movie.py
       - src/steerfuse/runtime/replay.py
       - src/steerfuse/runtime/runner.py
+      - src/steerfuse/runtime/session.py
       - src/steerfuse/runtime/stream.py
       - src/steerfuse/tracking/__init__.py
       - src/steerfuse/tracking/runs.py
@@ -323,6 +324,7 @@ stages:
         - src/steerfuse/data/topics.py
         - src/steerfuse/errors.py
         - src/steerfuse/export/__init__.py
+        - src/steerfuse/export/branch_merge.py
         - src/steerfuse/export/metadata.py
         - src/steerfuse/export/onnx_file.py
         - src/steerfuse/export/parity.py
@@ -338,6 +340,7 @@ stages:
         - src/steerfuse/runtime/movie.py
         - src/steerfuse/runtime/replay.py
         - src/steerfuse/runtime/runner.py
+        - src/steerfuse/runtime/session.py
         - src/steerfuse/runtime/stream.py
         - src/steerfuse/tracking/__init__.py
         - src/steerfuse/tracking/models.py
@@ -407,7 +410,9 @@ stages:
         - src/steerfuse/runtime/__init__.py
         - src/steerfuse/runtime/bench.py
         - src/steerfuse/runtime/metadata.py
+        - src/steerfuse/runtime/overlap.py
         - src/steerfuse/runtime/runner.py
+        - src/steerfuse/runtime/session.py
         - src/steerfuse/tracking/__init__.py
         - src/steerfuse/tracking/bench.py
         - src/steerfuse/tracking/runs.py
@@ -476,12 +481,14 @@ stages:
       - src/steerfuse/errors.py
       - src/steerfuse/plotting.py
       - src/steerfuse/preprocess
+      - src/steerfuse/report_deploy.py
       - src/steerfuse/reports
       - src/steerfuse/runtime/__init__.py
       - src/steerfuse/runtime/accuracy.py
       - src/steerfuse/runtime/metadata.py
       - src/steerfuse/runtime/replay.py
       - src/steerfuse/runtime/runner.py
+      - src/steerfuse/runtime/session.py
       - src/steerfuse/runtime/stream.py
       - src/steerfuse/sim/__init__.py
       - src/steerfuse/sim/camera.py

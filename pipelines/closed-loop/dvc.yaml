@@ -61,6 +61,7 @@ stages:
       - src/steerfuse/runtime/metadata.py
       - src/steerfuse/runtime/replay.py
       - src/steerfuse/runtime/runner.py
+      - src/steerfuse/runtime/session.py
       - src/steerfuse/runtime/stream.py
       - src/steerfuse/sim/__init__.py
       - src/steerfuse/sim/camera.py
@@ -151,6 +152,7 @@ stages:
         - src/steerfuse/runtime/metadata.py
         - src/steerfuse/runtime/replay.py
         - src/steerfuse/runtime/runner.py
+        - src/steerfuse/runtime/session.py
         - src/steerfuse/runtime/stream.py
         - src/steerfuse/sim/__init__.py
         - src/steerfuse/sim/camera.py
@@ -228,12 +230,14 @@ stages:
       - src/steerfuse/errors.py
       - src/steerfuse/plotting.py
       - src/steerfuse/preprocess
+      - src/steerfuse/report_deploy.py
       - src/steerfuse/reports
       - src/steerfuse/runtime/__init__.py
       - src/steerfuse/runtime/accuracy.py
       - src/steerfuse/runtime/metadata.py
       - src/steerfuse/runtime/replay.py
       - src/steerfuse/runtime/runner.py
+      - src/steerfuse/runtime/session.py
       - src/steerfuse/runtime/stream.py
       - src/steerfuse/sim/__init__.py
       - src/steerfuse/sim/camera.py

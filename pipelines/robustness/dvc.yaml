@@ -63,6 +63,7 @@ stages:
         - src/steerfuse/runtime/movie.py
         - src/steerfuse/runtime/replay.py
         - src/steerfuse/runtime/runner.py
+        - src/steerfuse/runtime/session.py
         - src/steerfuse/runtime/stream.py
         - src/steerfuse/tracking/__init__.py
         - src/steerfuse/tracking/runs.py
@@ -136,12 +137,14 @@ stages:
       - src/steerfuse/errors.py
       - src/steerfuse/plotting.py
       - src/steerfuse/preprocess
+      - src/steerfuse/report_deploy.py
       - src/steerfuse/reports
       - src/steerfuse/runtime/__init__.py
       - src/steerfuse/runtime/accuracy.py
       - src/steerfuse/runtime/metadata.py
       - src/steerfuse/runtime/replay.py
       - src/steerfuse/runtime/runner.py
+      - src/steerfuse/runtime/session.py
       - src/steerfuse/runtime/stream.py
       - src/steerfuse/sim/__init__.py
       - src/steerfuse/sim/camera.py
