@@ -137,7 +137,6 @@ stages:
       - src/steerfuse/errors.py
       - src/steerfuse/plotting.py
       - src/steerfuse/preprocess
-      - src/steerfuse/report_deploy.py
       - src/steerfuse/reports
       - src/steerfuse/runtime/__init__.py
       - src/steerfuse/runtime/accuracy.py

@@ -22,7 +22,7 @@ def run(args: argparse.Namespace) -> int:
 
         written = write_table1(params, root=args.root)
     elif params.study.kind == "deploy":
-        from steerfuse.report_deploy import write_deploy_report
+        from steerfuse.reports.deploy import write_deploy_report
 
         written = write_deploy_report(params, root=args.root)
     elif params.study.kind == "closedloop":

@@ -16,7 +16,8 @@ from typing import Any
 
 from steerfuse.atomic import atomic_path, write_text_atomic
 from steerfuse.config import Params, load_params
-from steerfuse.report import read_json
+from steerfuse.plotting import pyplot
+from steerfuse.reports.table1 import read_json
 
 COLUMNS = (
     "resolution",
@@ -128,11 +129,7 @@ def deploy_csv(rows: list[dict[str, Any]]) -> str:
 
 def deploy_chart(params: Params, rows: list[dict[str, Any]], out: Path) -> None:
     """Test RMSE against end-to-end FPS, one point per resolution, the target FPS drawn."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot(out)
     fig, ax = plt.subplots(figsize=(6.4, 4.2), constrained_layout=True)
     done = [r for r in rows if r["end_to_end_fps"] and r["test_rmse_deg"] is not None]
     for r in done:
