@@ -294,3 +294,14 @@ def test_the_lightning_module_runs_its_network_with_centre_taps_the_bare_network
         module.validation_step(batch, 0)
         module.network(depth, events)
     assert seen == [True, True, False]
+
+
+def test_safusion_keeps_the_scale_of_pooled_features_at_init():
+    # On 1x1 maps its 3x3 convs see data with the centre tap only; PyTorch's default init
+    # (sized for 9 taps) shrank f_S ~65x below the encoders' features and the row never
+    # learned. The gates (two sigmoids ~0.5) leave f_S within a few x of its inputs.
+    torch.manual_seed(0)
+    f_d, f_e = torch.randn(64, 128, 1, 1), torch.randn(64, 128, 1, 1)
+    with torch.no_grad():
+        ratio = float(build_block("safusion", 128)(f_d, f_e).std())
+    assert 0.1 < ratio < 3.0

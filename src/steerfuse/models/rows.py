@@ -93,6 +93,11 @@ def _build(
         _decoder(params),
         lidar_encoder=_encoder(params, depth_channels, params.lidar_weights),
         event_encoder=_encoder(params, event_channels, params.event_weights),
-        fusion=build_block(row, FEATURE_CHANNELS, latent_rank=params.latent_rank),
+        fusion=build_block(
+            row,
+            FEATURE_CHANNELS,
+            latent_rank=params.latent_rank,
+            pooled=params.fusion_on == "pooled",
+        ),
         sensor_dropout=params.fpn_sensor_dropout if row == "fpn" else 0.0,
     )

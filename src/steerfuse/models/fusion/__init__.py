@@ -37,11 +37,19 @@ FUSION_BLOCKS: Mapping[str, type[nn.Module]] = MappingProxyType(
 )
 
 
-def build_block(name: str, channels: int, *, latent_rank: int = 16) -> nn.Module:
-    """The block `name` for `channels`-wide features (KeyError for an unknown name)."""
+def build_block(
+    name: str, channels: int, *, latent_rank: int = 16, pooled: bool = True
+) -> nn.Module:
+    """The block `name` for `channels`-wide features (KeyError for an unknown name).
+
+    `pooled`: the block sees 1x1 maps (`model.fusion_on: pooled`); SAFusion sizes its
+    3x3 convs' init for that.
+    """
     cls = FUSION_BLOCKS[name]
     if cls is LowRankGatedFusion:
         return cls(channels, rank=latent_rank)
+    if cls is SAFusionFusion:
+        return cls(channels, pooled=pooled)
     return cls(channels)
 
 

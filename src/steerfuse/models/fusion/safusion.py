@@ -5,6 +5,13 @@ deformable 3x3 conv (torchvision's `deform_conv2d`, exported as ONNX DeformConv)
 warps f_D; channel then spatial attention re-weight both; a two-conv head fuses them.
 The original's second offset-feature conv (3x3 C->C) is left out: with it the block
 would be 14.75M larger than the paper's count, without it the count matches exactly.
+
+Initialisation (`pooled`, the paper's 1x1 maps): the aligning conv and the head's two 3x3
+convs reach data with their centre tap alone, so they are He-initialised for one tap.
+With PyTorch's default init (sized for 9 taps, a = sqrt(5)) each shrank its input ~5x:
+measured at init on default training pairs, f_S std 0.0057 against encoder features of
+0.37 and predictions of std 3.5e-4 deg, and in the bench profile (350 steps) the row never
+left the mean angle (Adam moves each weight ~lr a step: too few steps to undo 1e4x).
 """
 
 from __future__ import annotations
@@ -15,6 +22,8 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 from torchvision.ops import deform_conv2d
+
+from steerfuse.models.initialisation import he_normal_for_taps_
 
 
 def cost_volume(f_e: Tensor, f_d: Tensor, radius: int) -> Tensor:
@@ -31,7 +40,7 @@ def cost_volume(f_e: Tensor, f_d: Tensor, radius: int) -> Tensor:
 class DeformableAlign(nn.Module):
     """Offsets from [f_D, f_E, cost]; a deformable 3x3 conv samples f_D at them."""
 
-    def __init__(self, channels: int, radius: int = 5) -> None:
+    def __init__(self, channels: int, radius: int = 5, *, taps: int = 9) -> None:
         super().__init__()
         self.radius = radius
         cost_channels = (2 * radius + 1) ** 2
@@ -45,7 +54,10 @@ class DeformableAlign(nn.Module):
         nn.init.zeros_(self.offsets.bias)
         self.weight = nn.Parameter(torch.empty(channels, channels, 3, 3))
         self.bias = nn.Parameter(torch.zeros(channels))
-        nn.init.kaiming_uniform_(self.weight, a=math.sqrt(5))
+        if taps == 9:
+            nn.init.kaiming_uniform_(self.weight, a=math.sqrt(5))
+        else:
+            he_normal_for_taps_(self.weight, taps)
 
     def forward(self, f_d: Tensor, f_e: Tensor) -> Tensor:
         cost = cost_volume(f_e, f_d, self.radius)
@@ -55,9 +67,12 @@ class DeformableAlign(nn.Module):
 
 
 class SAFusionFusion(nn.Module):
-    def __init__(self, channels: int, radius: int = 5, reduction: int = 16) -> None:
+    def __init__(
+        self, channels: int, radius: int = 5, reduction: int = 16, *, pooled: bool = True
+    ) -> None:
         super().__init__()
-        self.align = DeformableAlign(channels, radius)
+        taps = 1 if pooled else 9
+        self.align = DeformableAlign(channels, radius, taps=taps)
         both, hidden = 2 * channels, 2 * channels // reduction
         self.avg_mlp = nn.Sequential(
             nn.Conv2d(both, hidden, 1), nn.LeakyReLU(0.1), nn.Conv2d(hidden, both, 1)
@@ -71,6 +86,9 @@ class SAFusionFusion(nn.Module):
             nn.LeakyReLU(0.1),
             nn.Conv2d(channels, channels, 3, padding=1),
         )
+        if pooled:
+            he_normal_for_taps_(self.head[0].weight, taps, negative_slope=0.1)
+            he_normal_for_taps_(self.head[2].weight, taps)
 
     def forward(self, f_d: Tensor, f_e: Tensor) -> Tensor:
         c = f_d.shape[1]
