@@ -20,7 +20,7 @@ run: $(STAMP)
 	. $(BIN)/activate && dvc repro
 
 test: $(STAMP)
-	. $(BIN)/activate && python -m pytest -q
+	. $(BIN)/activate && python -m pytest -q --durations=25
 
 lint: $(STAMP)
 	$(BIN)/ruff format --check src tests && $(BIN)/ruff check src tests
