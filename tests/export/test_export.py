@@ -13,6 +13,7 @@ import onnxruntime as ort
 import pytest
 import torch
 
+from manifests import manifest_spec
 from steerfuse.cli import main
 from steerfuse.config import load_params
 from steerfuse.data import open_dataset
@@ -20,26 +21,12 @@ from steerfuse.data.dataset import read_manifest
 from steerfuse.errors import SteerfuseError
 from steerfuse.export.parity import parity
 from steerfuse.models import prediction_only
-from steerfuse.preprocess.events import EventFrameSpec
 from steerfuse.preprocess.normalise import NormStats, normalise_pair
 from steerfuse.runtime.metadata import KEY_PREPROCESSING, read_metadata
 from steerfuse.training.checkpoint import load_trained
 
 # builds on the shared trained-and-exported workspace (about a minute, once per session)
 pytestmark = pytest.mark.slow
-
-
-def manifest_spec(manifest: dict) -> EventFrameSpec:
-    """The event-frame layout as the manifest states it (read here, not by the contract)."""
-    ev, res = manifest["events"], manifest["resolution"]
-    return EventFrameSpec(
-        res["sensor_width"],
-        res["sensor_height"],
-        res["downscale"],
-        ev["representation"],
-        ev["time_bins"],
-        ev["dtype"],
-    )
 
 
 def _props(path: Path) -> dict[str, str]:

@@ -11,6 +11,7 @@ import onnx
 import onnxruntime as ort
 import pytest
 
+from manifests import manifest_spec
 from steerfuse.data.dataset import read_manifest
 from steerfuse.errors import SteerfuseError
 from steerfuse.preprocess.depth import (
@@ -20,7 +21,7 @@ from steerfuse.preprocess.depth import (
     depth_image,
     depth_to_float,
 )
-from steerfuse.preprocess.events import EventFrameSpec, event_frame, frame_to_float
+from steerfuse.preprocess.events import event_frame, frame_to_float
 from steerfuse.preprocess.normalise import NormStats, normalise_pair
 from steerfuse.runtime.bench import corridor_scan
 from steerfuse.runtime.metadata import KEY_PREPROCESSING, Preprocessing
@@ -30,19 +31,6 @@ from steerfuse.runtime.runner import SteeringRunner
 pytestmark = pytest.mark.slow
 
 NS = 1_000_000_000
-
-
-def manifest_spec(manifest: dict) -> EventFrameSpec:
-    """The event-frame layout as the manifest states it (read here, not by the contract)."""
-    ev, res = manifest["events"], manifest["resolution"]
-    return EventFrameSpec(
-        res["sensor_width"],
-        res["sensor_height"],
-        res["downscale"],
-        ev["representation"],
-        ev["time_bins"],
-        ev["dtype"],
-    )
 
 
 @pytest.fixture(scope="module")

@@ -174,6 +174,11 @@ def depth_image(
 ) -> np.ndarray:
     """(H', W') uint8 proximity image of one scan in the camera view; 0 = no return."""
     uv, z = project_points(scan_points(ranges, scan, spec.max_range_m), camera, spec)
+    return _splat_view(uv, z, camera, spec)
+
+
+def _splat_view(uv: np.ndarray, z: np.ndarray, camera: CameraModel, spec: DepthSpec) -> np.ndarray:
+    """Projected points (pixel coordinates, depth) → the downscaled proximity image."""
     # OpenCV pixel centres are integers: pixel c covers [c - 0.5, c + 0.5)
     cols = np.floor(uv[:, 0] + 0.5).astype(np.int64)
     rows = np.floor(uv[:, 1] + 0.5).astype(np.int64)
@@ -286,18 +291,7 @@ class DepthProjector:
                 proximity(dist[ahead], spec.max_range_m),
             )
         uv, z = self._project(pts)
-        cols = np.floor(uv[:, 0] + 0.5).astype(np.int64)
-        rows = np.floor(uv[:, 1] + 0.5).astype(np.int64)
-        cam = self.camera
-        inside = (cols >= 0) & (cols < cam.width) & (rows >= 0) & (rows < cam.height)
-        f = spec.downscale
-        return _splat(
-            spec.height,
-            spec.width,
-            rows[inside] // f,
-            cols[inside] // f,
-            proximity(z[inside], spec.max_range_m),
-        )
+        return _splat_view(uv, z, self.camera, spec)
 
 
 @lru_cache(maxsize=16)
