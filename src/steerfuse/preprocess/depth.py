@@ -196,7 +196,11 @@ def _splat_view(uv: np.ndarray, z: np.ndarray, camera: CameraModel, spec: DepthS
 def bev_image(ranges: np.ndarray, scan: ScanGeometry, spec: DepthSpec) -> np.ndarray:
     """(H', W') uint8 bird's-eye view of one scan: forward is up, left is left, LiDAR at the
     bottom centre, `bev_range_m` metres over the image height (square cells)."""
-    pts = scan_points(ranges, scan, spec.max_range_m)
+    return _splat_bev(scan_points(ranges, scan, spec.max_range_m), spec)
+
+
+def _splat_bev(pts: np.ndarray, spec: DepthSpec) -> np.ndarray:
+    """LiDAR-frame points (x forward, y left) → the bird's-eye proximity image."""
     res = spec.bev_range_m / spec.height
     rows = spec.height - 1 - np.floor(pts[:, 0] / res).astype(np.int64)
     cols = np.floor(spec.width / 2 - pts[:, 1] / res).astype(np.int64)
@@ -278,18 +282,7 @@ class DepthProjector:
         spec = self.spec
         pts = self.points(ranges)
         if self.view == "bev":
-            res = spec.bev_range_m / spec.height
-            rows = spec.height - 1 - np.floor(pts[:, 0] / res).astype(np.int64)
-            cols = np.floor(spec.width / 2 - pts[:, 1] / res).astype(np.int64)
-            ahead = pts[:, 0] >= 0
-            dist = np.hypot(pts[:, 0], pts[:, 1])
-            return _splat(
-                spec.height,
-                spec.width,
-                rows[ahead],
-                cols[ahead],
-                proximity(dist[ahead], spec.max_range_m),
-            )
+            return _splat_bev(pts, spec)
         uv, z = self._project(pts)
         return _splat_view(uv, z, self.camera, spec)
 

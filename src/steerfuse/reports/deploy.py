@@ -9,14 +9,13 @@ module only reads what they wrote: `metrics/VARIANT.json` (`steerfuse evaluate`)
 
 from __future__ import annotations
 
-import csv
-import io
 from pathlib import Path
 from typing import Any
 
 from steerfuse.atomic import atomic_path, write_text_atomic
 from steerfuse.config import Params, load_params
 from steerfuse.plotting import pyplot
+from steerfuse.reports.studies import rows_csv
 from steerfuse.reports.table1 import read_json
 
 COLUMNS = (
@@ -118,15 +117,6 @@ def deploy_markdown(params: Params, rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def deploy_csv(rows: list[dict[str, Any]]) -> str:
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=COLUMNS, extrasaction="ignore", lineterminator="\n")
-    writer.writeheader()
-    for r in rows:
-        writer.writerow({k: "" if r.get(k) is None else r[k] for k in COLUMNS})
-    return buf.getvalue()
-
-
 def deploy_chart(params: Params, rows: list[dict[str, Any]], out: Path) -> None:
     """Test RMSE against end-to-end FPS, one point per resolution, the target FPS drawn."""
     plt = pyplot(out)
@@ -160,7 +150,7 @@ def write_deploy_report(params: Params, root: str | Path = ".") -> list[Path]:
     md, table_csv, png = (out_dir / f"{params.study.name}.{ext}" for ext in ("md", "csv", "png"))
     rows = deploy_rows(params, root)
     write_text_atomic(md, deploy_markdown(params, rows))
-    write_text_atomic(table_csv, deploy_csv(rows))
+    write_text_atomic(table_csv, rows_csv(rows, COLUMNS))
     with atomic_path(png) as tmp:
         deploy_chart(params, rows, tmp)
     return [md, table_csv, png]

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import io
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -157,7 +158,8 @@ def ablation_markdown(params: Params, rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
-def _csv(rows: list[dict[str, Any]], columns: tuple[str, ...]) -> str:
+def rows_csv(rows: list[dict[str, Any]], columns: Sequence[str]) -> str:
+    """One CSV line per row, in `columns` order; missing values as empty cells."""
     buf = io.StringIO()
     writer = csv.DictWriter(buf, fieldnames=columns, extrasaction="ignore", lineterminator="\n")
     writer.writeheader()
@@ -261,7 +263,7 @@ def robustness_markdown(params: Params, results: dict[str, dict[str, Any] | None
 
 def robustness_csv(results: dict[str, dict[str, Any] | None]) -> str:
     rows = [{"variant": v, **p} for v, r in results.items() for p in (r or {}).get("points", [])]
-    return _csv(rows, ROBUST_COLUMNS)
+    return rows_csv(rows, ROBUST_COLUMNS)
 
 
 LOG_SCALE_SPREAD = 10.0
@@ -334,7 +336,7 @@ def write_study_report(params: Params, root: str | Path = ".") -> list[Path]:
     else:
         rows = ablation_rows(params, root)
         write_text_atomic(md, ablation_markdown(params, rows))
-        write_text_atomic(table_csv, _csv(rows, ABLATION_COLUMNS))
+        write_text_atomic(table_csv, rows_csv(rows, ABLATION_COLUMNS))
         with atomic_path(png) as tmp:
             ablation_chart(params, rows, tmp)
     return [md, table_csv, png]
