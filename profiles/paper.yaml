@@ -34,6 +34,11 @@ train:
   eval_batch_size: 128
   max_train_pairs: 0          # every training pair
   bn_momentum: 0.1            # PyTorch's, as in the reference
+  rows:                       # the paper's one recipe for every row: params.yaml's per-row
+    ours: {lr: null, why: ""}     # learning rates are for its 40-step CPU runs
+    efnet: {lr: null, why: ""}
+    safusion: {lr: null, why: ""}
+    renet: {lr: null, why: ""}
   normalisation:
     stats_pairs: 1024
   compute:

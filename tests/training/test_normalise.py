@@ -138,3 +138,32 @@ def test_window_mode_travels_with_the_stats_and_old_records_mean_none() -> None:
     assert NormStats.from_dict(old).window == "none"
     with pytest.raises(ValueError, match="window"):
         NormStats(0.5, 0.25, (0.0,), (1.0,), (0,), window="clip")
+
+
+def test_depth_scale_mode_divides_by_the_training_rms_and_keeps_order() -> None:
+    pairs = _pairs(4)
+    stats = estimate_stats(pairs, (0, 1), depth_mode="scale")
+    hits = np.concatenate([d[d > 0] for d, _ in pairs]).astype(np.float64)
+    assert stats.depth_rms == pytest.approx(np.sqrt(np.mean(hits**2)), rel=1e-9)
+    depth = pairs[0][0]
+    got = normalise_depth(depth, stats)
+    np.testing.assert_allclose(got, depth / np.sqrt(np.mean(hits**2)), rtol=1e-6)
+    assert got.dtype == np.float32
+    # no return is the smallest input, a far return (proximity near 0) next to it: never a
+    # large negative input as with standardisation
+    assert (got[depth == 0] == 0).all() and (got >= 0).all()
+    far = np.full_like(depth, 1.0 / 255)
+    standard = estimate_stats(pairs, (0, 1))
+    assert normalise_depth(far, stats).max() < 0.05
+    assert normalise_depth(far, standard).min() < -1.5
+
+
+def test_depth_mode_travels_in_the_record_and_old_records_read_as_standardised() -> None:
+    stats = estimate_stats(_pairs(2), (0, 1), depth_mode="scale")
+    record = json.loads(json.dumps(stats.to_dict()))
+    assert record["depth_mode"] == "scale"
+    assert NormStats.from_dict(record) == stats
+    del record["depth_mode"]
+    assert NormStats.from_dict(record).depth_mode == "standardise"
+    with pytest.raises(ValueError, match="depth_mode"):
+        NormStats(0.5, 0.1, (0.0,), (1.0,), (), depth_mode="log")

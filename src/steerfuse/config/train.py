@@ -53,6 +53,9 @@ class NormalisationParams:
     # per-window conditioning of the count channels: none | nonzero (each window's non-zero
     # log-counts standardised on their own, so inputs do not scale with the event rate)
     event_window: Literal["none", "nonzero"] = "none"
+    # depth returns: standardise ((d - mean) / std, the reference) | scale (d / rms: no return
+    # stays the smallest input, far returns near it, nothing outside the training range)
+    depth_mode: Literal["standardise", "scale"] = "standardise"
 
     def __post_init__(self) -> None:
         if self.stats_pairs < 1:

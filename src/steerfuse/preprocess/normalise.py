@@ -8,8 +8,13 @@ raw values instead (per-pixel event counts, which grow with the downscale factor
 the extraction's own units), so fixed 8-bit constants do not apply. The same idea, made
 independent of units and resolution:
 
-- depth: `(d - mean) / std` over pixels with a return (`d > 0`), zero pixels stay exactly zero
-  (as in the reference); one mean/std for both depth maps of a pair;
+- depth, `depth_mode: standardise` (the reference): `(d - mean) / std` over pixels with a
+  return (`d > 0`), zero pixels stay exactly zero; one mean/std for both depth maps of a pair.
+  This makes "no return" (0) the same input as a return at the mean proximity, and a far
+  return (proximity near 0) a large negative input (-4.8 std at the 10 m range on the default
+  data), the inputs on which eval-mode networks blew up (issue 12);
+  `depth_mode: scale`: `d / rms` (the root mean square of the training returns): inputs in
+  [0, 1/rms], a far return close to "no return", never below what training pairs hold;
 - events: channels listed in `log_channels` (the counts) are compressed with `log1p`, which
   tames the heavy tail of busy pixels; with `window: nonzero` those channels are then
   standardised per window over their non-zero pixels, zeros kept at zero (as E2VID conditions
@@ -32,6 +37,8 @@ import numpy as np
 _MIN_STD = 1e-6
 # per-window conditioning of the count channels (NormStats.window)
 WINDOW_MODES = ("none", "nonzero")
+# how depth returns are conditioned (NormStats.depth_mode)
+DEPTH_MODES = ("standardise", "scale")
 
 
 @dataclass(frozen=True)
@@ -46,10 +53,16 @@ class NormStats:
     # "none": global statistics only; "nonzero": the count channels also standardised per
     # window over their non-zero pixels before the global statistics (see module docstring)
     window: str = "none"
+    # "standardise": (d - mean) / std; "scale": d / rms of the returns (see module docstring)
+    depth_mode: str = "standardise"
 
     def __post_init__(self) -> None:
         if self.window not in WINDOW_MODES:
             raise ValueError(f"window must be one of {list(WINDOW_MODES)}, got {self.window!r}")
+        if self.depth_mode not in DEPTH_MODES:
+            raise ValueError(
+                f"depth_mode must be one of {list(DEPTH_MODES)}, got {self.depth_mode!r}"
+            )
         if len(self.event_mean) != len(self.event_std):
             raise ValueError("event_mean and event_std must have one value per channel")
         if self.depth_std <= 0 or any(s <= 0 for s in self.event_std):
@@ -74,12 +87,22 @@ class NormStats:
             log_channels=tuple(int(v) for v in data["log_channels"]),
             # models exported before per-window conditioning existed had none
             window=str(data.get("window", "none")),
+            # and before depth scaling: standardised
+            depth_mode=str(data.get("depth_mode", "standardise")),
         )
+
+    @property
+    def depth_rms(self) -> float:
+        """Root mean square of the training returns (from their mean and std)."""
+        return float(np.sqrt(self.depth_mean**2 + self.depth_std**2))
 
 
 def normalise_depth(depth: np.ndarray, stats: NormStats) -> np.ndarray:
     """Depth maps (..., H, W) of any leading shape → float32, zeros kept at zero."""
     depth = np.asarray(depth, dtype=np.float32)
+    if stats.depth_mode == "scale":
+        # zeros stay zero by themselves; no return is never confused with a return
+        return np.maximum(depth, np.float32(0.0)) * np.float32(1.0 / stats.depth_rms)
     scaled = (depth - np.float32(stats.depth_mean)) / np.float32(stats.depth_std)
     return np.where(depth > 0, scaled, np.float32(0.0)).astype(np.float32, copy=False)
 
@@ -138,6 +161,7 @@ def estimate_stats(
     pairs: Iterable[tuple[np.ndarray, np.ndarray]],
     log_channels: tuple[int, ...] = (0, 1),
     window: str = "none",
+    depth_mode: str = "standardise",
 ) -> NormStats:
     """Mean/std of depth returns and of (log-compressed) event channels over `pairs`.
 
@@ -186,4 +210,5 @@ def estimate_stats(
         event_std=tuple(float(v) for v in e_std),
         log_channels=tuple(int(c) for c in log_channels),
         window=window,
+        depth_mode=depth_mode,
     )

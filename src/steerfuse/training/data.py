@@ -44,14 +44,21 @@ def count_channels(dataset: Any) -> tuple[int, ...]:
 
 
 def dataset_stats(
-    dataset: Any, stats_pairs: int, log_channels: tuple[int, ...] | None, window: str = "none"
+    dataset: Any,
+    stats_pairs: int,
+    log_channels: tuple[int, ...] | None,
+    window: str = "none",
+    depth_mode: str = "standardise",
 ) -> NormStats:
     """Normalisation statistics from an evenly spaced subset of the training pairs."""
     if log_channels is None:
         log_channels = count_channels(dataset)
     idx = evenly_spaced(len(dataset), stats_pairs)
     return estimate_stats(
-        ((dataset[i]["depth"], dataset[i]["events"]) for i in idx), tuple(log_channels), window
+        ((dataset[i]["depth"], dataset[i]["events"]) for i in idx),
+        tuple(log_channels),
+        window,
+        depth_mode,
     )
 
 

@@ -125,7 +125,9 @@ def _stats(dataset: Any, params: Params, resume: ResumeState) -> NormStats:
         return NormStats.from_dict(json.loads(saved.read_text()))
     norm = params.train.normalisation
     try:
-        return dataset_stats(dataset, norm.stats_pairs, norm.event_log_channels, norm.event_window)
+        return dataset_stats(
+            dataset, norm.stats_pairs, norm.event_log_channels, norm.event_window, norm.depth_mode
+        )
     except ValueError as exc:
         raise SteerfuseError(
             f"train.normalisation: {exc}", file=str(params.paths.dataset)
