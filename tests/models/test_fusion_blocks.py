@@ -11,8 +11,9 @@ import torch.nn.functional as F
 
 from steerfuse.models import FUSION_BLOCKS, count_parameters
 from steerfuse.models.fusion import build_block
+from steerfuse.models.fusion.centre_tap import centre_tap_inference
 from steerfuse.models.fusion.drfuser import LocalSelfAttention
-from steerfuse.models.fusion.ramnet import ConvGRU, centre_tap_inference
+from steerfuse.models.fusion.ramnet import ConvGRU
 from steerfuse.models.fusion.safusion import DeformableAlign, cost_volume
 from steerfuse.reports.paper import BLOCK_PARAMS
 
@@ -273,7 +274,7 @@ def test_the_lightning_module_runs_its_network_with_centre_taps_the_bare_network
     # validation, evaluate and robustness go through SteeringModule; export and the FLOP
     # count run the bare network, so only the module enters centre_tap_inference()
     from steerfuse.config import ModelParams, TrainParams
-    from steerfuse.models.fusion import ramnet
+    from steerfuse.models.fusion.centre_tap import centre_tap_active
     from steerfuse.preprocess.normalise import NormStats
     from steerfuse.training.module import SteeringModule
 
@@ -283,7 +284,7 @@ def test_the_lightning_module_runs_its_network_with_centre_taps_the_bare_network
     network_forward = module.network.forward
 
     def recording(depth, events):
-        seen.append(ramnet._centre_tap_inference > 0)
+        seen.append(centre_tap_active())
         return network_forward(depth, events)
 
     module.network.forward = recording
@@ -305,3 +306,38 @@ def test_safusion_keeps_the_scale_of_pooled_features_at_init():
     with torch.no_grad():
         ratio = float(build_block("safusion", 128)(f_d, f_e).std())
     assert 0.1 < ratio < 3.0
+
+
+def test_safusion_trains_on_pooled_maps_from_centre_taps_with_the_dense_gradients():
+    # training and (inside centre_tap_inference) evaluation take the centre taps of its
+    # 5x5 and 3x3 convs on 1x1 maps: the same outputs and gradients as the dense block that
+    # export runs, without mkldnn's slow k x k backward (10.1 s of a SAFusion CPU step)
+    torch.manual_seed(0)
+    block = build_block("safusion", 32)
+    # non-zero offsets, so the deformable sampling is exercised as well
+    torch.nn.init.normal_(block.align.offsets.weight, std=0.3)
+    f_d, f_e = torch.randn(4, 32, 1, 1), torch.randn(4, 32, 1, 1)
+    dense_calls = []
+    convs = [block.align.offset_features[0], block.align.offsets, block.spatial]
+    convs += [block.head[0], block.head[2]]
+    for conv in convs:
+        conv.forward = (lambda f: lambda x: dense_calls.append(1) or f(x))(conv.forward)
+
+    def outputs_and_grads(train: bool):
+        block.train(train)
+        block.zero_grad()
+        out = block(f_d, f_e)
+        out.square().sum().backward()
+        return out.detach(), [p.grad.clone() for p in block.parameters()]
+
+    fast, fast_grads = outputs_and_grads(True)
+    assert dense_calls == []
+    dense, dense_grads = outputs_and_grads(False)  # eval outside the context: dense
+    assert len(dense_calls) == len(convs)
+    torch.testing.assert_close(fast, dense, atol=1e-5, rtol=1e-4)
+    for got, want in zip(fast_grads, dense_grads, strict=True):
+        torch.testing.assert_close(got, want, atol=1e-5, rtol=1e-4)
+    block.eval()
+    with torch.no_grad(), centre_tap_inference():
+        torch.testing.assert_close(block(f_d, f_e), dense, atol=1e-5, rtol=1e-4)
+    assert len(dense_calls) == len(convs)

@@ -13,7 +13,7 @@ from torch import Tensor
 from steerfuse.config import ModelParams, TrainParams
 from steerfuse.config.loader import from_mapping
 from steerfuse.config.train import OptimiserParams
-from steerfuse.models.fusion.ramnet import centre_tap_inference
+from steerfuse.models.fusion.centre_tap import centre_tap_inference
 from steerfuse.models.network import NetworkOutput
 from steerfuse.preprocess.normalise import NormStats
 from steerfuse.training.augment import random_flip
@@ -84,8 +84,8 @@ class SteeringModule(pl.LightningModule):
         )
 
     def _network_output(self, depth: Tensor, events: Tensor) -> NetworkOutput:
-        # training, validation, evaluate and the robustness study all pass here: RAMNet's
-        # gates on 1x1 maps from their centre taps (exact); export and the FLOP count take
+        # training, validation, evaluate and the robustness study all pass here: RAMNet's and
+        # SAFusion's k x k convs on 1x1 maps from their centre taps (exact); export and the FLOP count take
         # `self.network` or a fresh network, and stay dense
         with centre_tap_inference():
             return self.network(depth, events)

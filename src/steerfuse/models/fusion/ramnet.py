@@ -4,59 +4,16 @@ The 5x5 gate convolutions on 2C inputs are what make the block 491.5M parameters
 pooled (1x1) features only their centre taps ever see non-zero input, but the block is
 the original's and is counted as such.
 
-Training on 1x1 maps convolves with the centre taps alone: the same outputs, and the same
-gradients (the other taps' are exactly zero: they only ever meet zero padding), without
-the 25x im2col work that made one CPU training step ~4 s. Evaluation does the same inside
-`centre_tap_inference()`, which `SteeringModule` enters (validation, `steerfuse evaluate`,
-the robustness study); export, its parity reference and the FLOP count run the bare
-network, dense, so the exported graph and the counts are the original's.
-"""
+Training on 1x1 maps convolves with the centre taps alone (`centre_tap`: the same outputs
+and gradients, without the 25x im2col work that made one CPU training step ~4 s)."""
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-from contextlib import contextmanager
-
 import torch
-import torch.nn.functional as F
 from torch import Tensor, nn
 
+from steerfuse.models.fusion.centre_tap import centre_tap_conv, fast_path
 from steerfuse.models.initialisation import initialising
-
-_centre_tap_inference = 0
-
-
-@contextmanager
-def centre_tap_inference() -> Iterator[None]:
-    """Inside, eval-mode gates on 1x1 maps also use the centre taps alone (see above)."""
-    global _centre_tap_inference
-    _centre_tap_inference += 1
-    try:
-        yield
-    finally:
-        _centre_tap_inference -= 1
-
-
-def _centre_tap_applies(conv: nn.Conv2d, x: Tensor) -> bool:
-    kh, kw = conv.kernel_size
-    return (
-        x.shape[-2:] == (1, 1)
-        and conv.stride == (1, 1)
-        and conv.dilation == (1, 1)
-        and conv.groups == 1
-        and conv.padding == (kh // 2, kw // 2)
-        and kh % 2 == 1
-        and kw % 2 == 1
-    )
-
-
-def gate_conv(conv: nn.Conv2d, x: Tensor, *, centre_only: bool) -> Tensor:
-    """`conv(x)`; with `centre_only` on a 1x1 map, computed from the centre taps alone."""
-    if not (centre_only and _centre_tap_applies(conv, x)):
-        return conv(x)
-    kh, kw = conv.kernel_size
-    centre = conv.weight[:, :, kh // 2, kw // 2]  # (out, in): a matrix product on points
-    return F.linear(x.flatten(1), centre, conv.bias)[:, :, None, None]
 
 
 class ConvGRU(nn.Module):
@@ -74,11 +31,13 @@ class ConvGRU(nn.Module):
                 nn.init.zeros_(conv.bias)
 
     def forward(self, x: Tensor, h: Tensor) -> Tensor:
-        fast = self.training or _centre_tap_inference > 0
+        fast = fast_path(self)
         xh = torch.cat([x, h], dim=1)
-        z = torch.sigmoid(gate_conv(self.update, xh, centre_only=fast))
-        q = torch.sigmoid(gate_conv(self.reset, xh, centre_only=fast))
-        n = torch.tanh(gate_conv(self.candidate, torch.cat([x, q * h], dim=1), centre_only=fast))
+        z = torch.sigmoid(centre_tap_conv(self.update, xh, centre_only=fast))
+        q = torch.sigmoid(centre_tap_conv(self.reset, xh, centre_only=fast))
+        n = torch.tanh(
+            centre_tap_conv(self.candidate, torch.cat([x, q * h], dim=1), centre_only=fast)
+        )
         return (1 - z) * h + z * n
 
 

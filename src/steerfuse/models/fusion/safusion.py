@@ -23,6 +23,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 from torchvision.ops import deform_conv2d
 
+from steerfuse.models.fusion.centre_tap import centre_tap_conv, fast_path
 from steerfuse.models.initialisation import he_normal_for_taps_
 
 
@@ -61,8 +62,10 @@ class DeformableAlign(nn.Module):
 
     def forward(self, f_d: Tensor, f_e: Tensor) -> Tensor:
         cost = cost_volume(f_e, f_d, self.radius)
-        features = self.offset_features(torch.cat([f_d, f_e, cost], dim=1))
-        offsets = self.offsets(features)[:, :18]
+        fast = fast_path(self)
+        conv, act = self.offset_features
+        features = act(centre_tap_conv(conv, torch.cat([f_d, f_e, cost], dim=1), centre_only=fast))
+        offsets = centre_tap_conv(self.offsets, features, centre_only=fast)[:, :18]
         return deform_conv2d(f_d, offsets, self.weight, self.bias, padding=(1, 1))
 
 
@@ -96,6 +99,9 @@ class SAFusionFusion(nn.Module):
         channel = self.avg_mlp(x.mean(dim=(2, 3), keepdim=True))
         channel = channel + self.max_mlp(x.amax(dim=(2, 3), keepdim=True))
         x = x * torch.sigmoid(channel)
-        spatial = torch.sigmoid(self.spatial(x))
+        fast = fast_path(self)
+        spatial = torch.sigmoid(centre_tap_conv(self.spatial, x, centre_only=fast))
         x = torch.cat([x[:, :c] * spatial[:, 0:1], x[:, c:] * spatial[:, 1:2]], dim=1)
-        return self.head(x)
+        first, act, second = self.head
+        x = act(centre_tap_conv(first, x, centre_only=fast))
+        return centre_tap_conv(second, x, centre_only=fast)
