@@ -12,10 +12,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from steerfuse.atomic import atomic_path, write_text_atomic
 from steerfuse.config import Params, load_params
 from steerfuse.plotting import pyplot
-from steerfuse.reports.studies import rows_csv
+from steerfuse.reports.studies import rows_csv, write_report_files
 from steerfuse.reports.table1 import read_json
 
 COLUMNS = (
@@ -146,11 +145,11 @@ def deploy_chart(params: Params, rows: list[dict[str, Any]], out: Path) -> None:
 
 def write_deploy_report(params: Params, root: str | Path = ".") -> list[Path]:
     """Write reports/deploy.{md,csv,png}; returns the paths."""
-    out_dir = Path(root) / params.paths.reports
-    md, table_csv, png = (out_dir / f"{params.study.name}.{ext}" for ext in ("md", "csv", "png"))
     rows = deploy_rows(params, root)
-    write_text_atomic(md, deploy_markdown(params, rows))
-    write_text_atomic(table_csv, rows_csv(rows, COLUMNS))
-    with atomic_path(png) as tmp:
-        deploy_chart(params, rows, tmp)
-    return [md, table_csv, png]
+    return write_report_files(
+        params,
+        root,
+        deploy_markdown(params, rows),
+        rows_csv(rows, COLUMNS),
+        lambda png: deploy_chart(params, rows, png),
+    )

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import csv
 import io
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -156,6 +156,19 @@ def ablation_markdown(params: Params, rows: list[dict[str, Any]]) -> str:
         "",
     ]
     return "\n".join(lines)
+
+
+def write_report_files(
+    params: Params, root: str | Path, markdown: str, table_csv: str, chart: Callable[[Path], None]
+) -> list[Path]:
+    """reports/STUDY.{md,csv,png} (the study's name), each written atomically; their paths."""
+    out_dir = Path(root) / params.paths.reports
+    md, csv_path, png = (out_dir / f"{params.study.name}.{ext}" for ext in ("md", "csv", "png"))
+    write_text_atomic(md, markdown)
+    write_text_atomic(csv_path, table_csv)
+    with atomic_path(png) as tmp:
+        chart(tmp)
+    return [md, csv_path, png]
 
 
 def rows_csv(rows: list[dict[str, Any]], columns: Sequence[str]) -> str:
@@ -325,18 +338,20 @@ def robustness_chart(results: dict[str, dict[str, Any] | None], out: Path) -> No
 
 def write_study_report(params: Params, root: str | Path = ".") -> list[Path]:
     """Write reports/STUDY.{md,csv,png} for the parameter file's study; returns the paths."""
-    out_dir = Path(root) / params.paths.reports
-    md, table_csv, png = (out_dir / f"{params.study.name}.{ext}" for ext in ("md", "csv", "png"))
     if params.study.kind == "robustness":
         results = robustness_results(params, root)
-        write_text_atomic(md, robustness_markdown(params, results))
-        write_text_atomic(table_csv, robustness_csv(results))
-        with atomic_path(png) as tmp:
-            robustness_chart(results, tmp)
-    else:
-        rows = ablation_rows(params, root)
-        write_text_atomic(md, ablation_markdown(params, rows))
-        write_text_atomic(table_csv, rows_csv(rows, ABLATION_COLUMNS))
-        with atomic_path(png) as tmp:
-            ablation_chart(params, rows, tmp)
-    return [md, table_csv, png]
+        return write_report_files(
+            params,
+            root,
+            robustness_markdown(params, results),
+            robustness_csv(results),
+            lambda png: robustness_chart(results, png),
+        )
+    rows = ablation_rows(params, root)
+    return write_report_files(
+        params,
+        root,
+        ablation_markdown(params, rows),
+        rows_csv(rows, ABLATION_COLUMNS),
+        lambda png: ablation_chart(params, rows, png),
+    )

@@ -53,23 +53,18 @@ def tracking_uri(cfg: TrackingParams, root: str | Path = ".") -> str:
     return uri
 
 
+def _git(root: str | Path, *args: str) -> str:
+    """stdout of `git -C root ARGS` (raises OSError / SubprocessError on failure)."""
+    return subprocess.run(
+        ["git", "-C", str(root), *args], capture_output=True, text=True, check=True, timeout=30
+    ).stdout
+
+
 def git_state(root: str | Path = ".") -> tuple[str, bool]:
     """(commit, dirty) of the checkout holding `root`; ("unknown", False) outside git."""
     try:
-        commit = subprocess.run(
-            ["git", "-C", str(root), "rev-parse", "HEAD"],
-            capture_output=True,
-            text=True,
-            check=True,
-            timeout=30,
-        ).stdout.strip()
-        status = subprocess.run(
-            ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
-            capture_output=True,
-            text=True,
-            check=True,
-            timeout=30,
-        ).stdout
+        commit = _git(root, "rev-parse", "HEAD").strip()
+        status = _git(root, "status", "--porcelain", "--untracked-files=no")
     except (OSError, subprocess.SubprocessError):
         return "unknown", False
     return commit or "unknown", bool(status.strip())
@@ -78,13 +73,7 @@ def git_state(root: str | Path = ".") -> tuple[str, bool]:
 def git_remote(root: str | Path = ".") -> str | None:
     """The `origin` remote's URL of the checkout holding `root`, or None."""
     try:
-        url = subprocess.run(
-            ["git", "-C", str(root), "remote", "get-url", "origin"],
-            capture_output=True,
-            text=True,
-            check=True,
-            timeout=30,
-        ).stdout.strip()
+        url = _git(root, "remote", "get-url", "origin").strip()
     except (OSError, subprocess.SubprocessError):
         return None
     return url or None
