@@ -16,10 +16,10 @@ from kill9 import kill_midway, steerfuse, temporaries
 def test_export_killed_then_rerun_is_identical(workspace, tmp_path) -> None:
     root = tmp_path / "ws"
     shutil.copytree(workspace.root, root, ignore=shutil.ignore_patterns("mlruns", "mlflow.db"))
-    # a copy of the workspace without its MLflow store: nothing registered, nothing shared
-    params = dict(
-        PARAMS, tracking={"enabled": False}, export={**PARAMS["export"], "register": False}
-    )
+    # a copy of the workspace without its MLflow store: nothing registered, nothing shared;
+    # no INT8 file either (its quantization adds time, not another file written by rename)
+    export = {**PARAMS["export"], "register": False, "quantization": {"enabled": False}}
+    params = dict(PARAMS, tracking={"enabled": False}, export=export)
     (root / "kill.yaml").write_text(yaml.safe_dump(params))
     exports = root / "exports"
     before = {p.name: p.read_bytes() for p in exports.iterdir() if not p.name.startswith(".")}

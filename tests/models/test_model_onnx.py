@@ -26,8 +26,17 @@ def _calibrated(net, calibrate, inputs):
     return prediction_only(net)
 
 
+# Every fused row wires encoders -> block -> decoder the same way (SteeringNetwork), so the
+# whole network is exported for each distinct wiring: one encoder (event, lidar: their stems
+# differ), two networks (output), two encoders and a block (ours). The other fused rows'
+# blocks are exported at full width with the decoder, on the encoders' real feature maps:
+# one dynamo export of two EfficientNets costs ~15 s on 2 cores, the block alone ~2 s.
+WHOLE_ROWS = ("event", "lidar", "output", "ours")
+BLOCK_ROWS = tuple(r for r in ROWS if r not in (*WHOLE_ROWS, "ramnet"))
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("row", [r for r in ROWS if r != "ramnet"])
+@pytest.mark.parametrize("row", WHOLE_ROWS)
 def test_row_exports_and_onnxruntime_agrees(row, onnx_run, calibrate, no_dropout):
     torch.manual_seed(0)
     inputs = _inputs()
@@ -38,6 +47,39 @@ def test_row_exports_and_onnxruntime_agrees(row, onnx_run, calibrate, no_dropout
     got = onnx_run(model, inputs)
     assert got.shape == (4,)
     np.testing.assert_allclose(got, expected, rtol=1e-4, atol=1e-4)
+
+
+class _BlockAndHead(torch.nn.Module):
+    """A row's fusion block and decoder: the part of the row that differs between fused rows."""
+
+    def __init__(self, network) -> None:
+        super().__init__()
+        self.fusion, self.decoder = network.fusion, network.decoder
+
+    def forward(self, f_d, f_e):
+        return self.decoder(self.fusion(f_d, f_e))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("row", BLOCK_ROWS)
+def test_row_block_exports_at_full_width_and_predicts_the_rows_output(
+    row, onnx_run, calibrate, no_dropout
+):
+    torch.manual_seed(0)
+    inputs = _inputs()
+    network = _calibrated(build_network(row, no_dropout), calibrate, inputs).network
+    with torch.no_grad():
+        expected = network(*inputs)
+    features = (expected.f_D, expected.f_E)
+    assert features[0].shape[1] == 1280  # the encoders' full width, not a small stand-in
+    head = _BlockAndHead(network).eval()
+    with torch.no_grad():
+        np.testing.assert_allclose(head(*features).numpy(), expected.prediction.numpy())
+    want = expected.prediction.numpy()
+    assert np.ptp(want) > 1e-3
+    got = onnx_run(head, features)
+    assert got.shape == (4,)
+    np.testing.assert_allclose(got, want, rtol=1e-4, atol=1e-4)
 
 
 @pytest.mark.slow
