@@ -244,6 +244,8 @@ export:
   register: true              # MLflow registered model steerfuse-EXPERIMENT-NAME ...
   alias: candidate            # ... with this alias
   merge_branches: true        # fused rows: both encoders as one grouped-conv trunk (faster)
+  centre_taps: true           # k x k convs that only see pooled 1x1 maps (RAMNet, SAFusion) as
+                              # their centre taps: same outputs, RAMNet's file 2.0 -> ~0.1 GB
   quantization:               # INT8 static (onnxruntime.quantization), calibrated on training pairs
     enabled: false
     calibration_pairs: 64

@@ -224,6 +224,7 @@ stages:
         - src/steerfuse/errors.py
         - src/steerfuse/export/__init__.py
         - src/steerfuse/export/branch_merge.py
+        - src/steerfuse/export/centre_taps.py
         - src/steerfuse/export/metadata.py
         - src/steerfuse/export/onnx_file.py
         - src/steerfuse/export/parity.py

@@ -55,6 +55,7 @@ def test_merged_trunk_predicts_what_the_two_branches_do_on_every_test_pair(works
 def test_the_export_is_the_merged_graph(workspace) -> None:
     report = json.loads(workspace.report.read_text())
     assert report["merged_branches"] is True
+    assert report["centre_taps"] == []  # ours' block has no k x k convolution on 1x1 maps
     assert load_params(workspace.params_file).export.merge_branches is True
     model = onnx.load(str(workspace.onnx))
     convs = sum(n.op_type == "Conv" for n in model.graph.node)

@@ -41,6 +41,10 @@ class ExportParams:
     # fused rows: both encoder branches as one trunk of grouped convolutions (horizontal
     # fusion, export/branch_merge.py): half the operators, same arithmetic, parity-checked
     merge_branches: bool = True
+    # k x k convolutions that only see pooled 1x1 maps (RAMNet's gates, SAFusion's) exported
+    # as 1x1 convolutions of their centre taps (export/centre_taps.py): the same outputs,
+    # parity-checked; RAMNet's file 2.0 GB -> ~0.1 GB
+    centre_taps: bool = True
     quantization: QuantizationParams = field(default_factory=QuantizationParams)
 
     def __post_init__(self) -> None:

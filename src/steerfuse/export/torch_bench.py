@@ -55,13 +55,17 @@ def torch_eager_benchmark(
     """FPS and latency of the model in PyTorch eager (inference mode, CPU)."""
     import torch
 
+    from steerfuse.models.fusion.centre_tap import centre_tap_inference
+
     before = torch.get_num_threads()
     torch.set_num_threads(threads or os.cpu_count() or 1)
     try:
         net, source = _network(metadata, Path(root))
         d, e = torch.from_numpy(depth), torch.from_numpy(events)
         samples = []
-        with torch.inference_mode():
+        # as evaluation runs it (SteeringModule): k x k convolutions on 1x1 maps from their
+        # centre taps, the arithmetic the export keeps by default (export.centre_taps)
+        with torch.inference_mode(), centre_tap_inference():
             for _ in range(warmup):
                 net(d, e)
             for _ in range(repetitions):

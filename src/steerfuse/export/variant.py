@@ -2,7 +2,8 @@
 
 1. load the checkpoint (`training.load_trained`, the one way) and its dataset's manifest,
    refusing a dataset that changed since training;
-2. export with a dynamic batch axis into one file whose metadata carries the preprocessing;
+2. export with a dynamic batch axis into one file whose metadata carries the preprocessing
+   (k x k convolutions on 1x1 maps as their centre taps, the two encoders as one trunk);
 3. `onnx.checker`, then the runtime's own runner loads it (metadata and signature checked);
 4. parity with PyTorch on real pairs at batch 1 and 8;
 5. optionally INT8 static quantization, calibrated on training pairs, with the accuracy change
@@ -29,6 +30,7 @@ from steerfuse.atomic import atomic_path
 from steerfuse.config import Params
 from steerfuse.errors import SteerfuseError
 from steerfuse.export.branch_merge import export_module
+from steerfuse.export.centre_taps import centre_tap_copy
 from steerfuse.export.metadata import build_metadata
 from steerfuse.export.onnx_file import check_onnx, export_onnx
 from steerfuse.export.parity import parity
@@ -289,9 +291,13 @@ def _write_onnx(
     pick = [0, 1] if len(src.depth) > 1 else [0, 0]
     ex_d, ex_e = torch.from_numpy(src.depth[pick]), torch.from_numpy(src.events[pick])
     t0 = time.perf_counter()
-    # the exported graph (encoder branches merged, export.merge_branches); parity below
-    # holds it to the unmerged checkpoint `net`
-    graph, merged = export_module(src.trained.module.network, merge=ex.merge_branches)
+    # the exported graph (k x k convolutions on 1x1 maps as their centre taps,
+    # export.centre_taps; encoder branches merged, export.merge_branches); parity below
+    # holds it to the dense, unmerged checkpoint `net`
+    network, centre_taps = src.trained.module.network, []
+    if ex.centre_taps:
+        network, centre_taps = centre_tap_copy(network, ex_d, ex_e)
+    graph, merged = export_module(network, merge=ex.merge_branches)
     weights = export_onnx(
         graph, ex_d, ex_e, tmp_onnx, opset=ex.opset, metadata=metadata, name=variant
     )
@@ -316,6 +322,7 @@ def _write_onnx(
         "opset": ex.opset,
         "dynamic_batch": True,
         "merged_branches": merged,
+        "centre_taps": centre_taps,
         "checker": "passed",
         "parity": result,
         "export_seconds": round(export_s, 3),
