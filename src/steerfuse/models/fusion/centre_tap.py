@@ -8,8 +8,9 @@ dense (mkldnn's backward of its 5x5 and 3x3 convolutions on 1x1 maps: 14 of 17 s
 
 Training always takes the centre taps; evaluation only inside `centre_tap_inference()`,
 which `SteeringModule` enters (validation, `steerfuse evaluate`, the robustness study).
-Export, its parity reference and the FLOP count run the bare network in eval mode, dense,
-so the exported graph and the counts are the original's.
+The FLOP count and the export's parity reference run the bare network in eval mode, dense,
+so the counts are the original's and the file is held to it; the exported graph itself
+takes the centre taps through its own copy of the network (`export.centre_taps`).
 """
 
 from __future__ import annotations
