@@ -69,14 +69,18 @@ def test_convolutions_on_larger_maps_stay_dense():
     assert copy is block and names == []
 
 
-def test_a_whole_row_replaces_only_its_blocks_convolutions(quick_init, no_dropout):
+def test_a_whole_row_replaces_only_its_blocks_convolutions(no_dropout, calibrate):
     torch.manual_seed(0)
-    network = quick_init("safusion", no_dropout).eval()
-    depth, events = torch.randn(2, 2, 64, 64), torch.randn(2, 3, 64, 64)
+    # the row's own initialisation (`quick_init`'s empty buffers can hold NaN), BatchNorm
+    # statistics of these very inputs (at (0, 1) the eval output is a constant)
+    network = build_network("safusion", no_dropout)
+    depth, events = torch.randn(4, 2, 64, 64), torch.randn(4, 3, 64, 64)
+    calibrate(network, depth, events)
     copy, names = centre_tap_copy(network, depth, events)
     assert names and all(n.startswith("fusion.") for n in names)
     with torch.no_grad():
         want, got = network(depth, events).prediction, copy(depth, events).prediction
+    assert torch.isfinite(want).all() and float(want.std()) > 0
     torch.testing.assert_close(got, want, rtol=1e-4, atol=1e-4)
 
 

@@ -93,7 +93,8 @@ def centre_tap_copy(network: nn.Module, *example: Tensor) -> tuple[nn.Module, li
         got = clone(*example)
     want = dense.prediction if hasattr(dense, "prediction") else dense
     got = got.prediction if hasattr(got, "prediction") else got
-    if not torch.allclose(got, want, rtol=1e-4, atol=1e-4):
+    # NaN where the dense network gives NaN is no change (parity judges such a network)
+    if not torch.allclose(got, want, rtol=1e-4, atol=1e-4, equal_nan=True):
         raise SteerfuseError(
             "centre-tap export changed the predictions (max difference "
             f"{float((got - want).abs().max()):.3g}): a convolution saw more than its centre tap"
