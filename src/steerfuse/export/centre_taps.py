@@ -55,6 +55,11 @@ def _centre(conv: nn.Conv2d) -> nn.Conv2d:
     return one.train(conv.training)
 
 
+def _prediction(output: object) -> Tensor:
+    """A network's prediction: `NetworkOutput.prediction`, or a block's bare tensor."""
+    return getattr(output, "prediction", output)
+
+
 def centre_tap_copy(network: nn.Module, *example: Tensor) -> tuple[nn.Module, list[str]]:
     """(copy of `network` with its qualifying convolutions as centre taps, their names).
 
@@ -90,9 +95,8 @@ def centre_tap_copy(network: nn.Module, *example: Tensor) -> tuple[nn.Module, li
         owner = clone.get_submodule(parent) if parent else clone
         setattr(owner, child, _centre(convs[name]))
     with torch.inference_mode():
-        got = clone(*example)
-    want = dense.prediction if hasattr(dense, "prediction") else dense
-    got = got.prediction if hasattr(got, "prediction") else got
+        got = _prediction(clone(*example))
+    want = _prediction(dense)
     # NaN where the dense network gives NaN is no change (parity judges such a network)
     if not torch.allclose(got, want, rtol=1e-4, atol=1e-4, equal_nan=True):
         raise SteerfuseError(
