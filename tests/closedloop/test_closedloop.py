@@ -112,6 +112,20 @@ def test_commands_take_effect_after_the_latency(cl_dir: Path, cl_params) -> None
     assert 0.05 < log.t_s[first] - 0.02 < 0.1  # two scans (25 ms apart, seeded phase) + 10 ms
 
 
+def test_commands_are_clipped_to_the_servo_range_as_on_the_car(
+    cl_dir: Path, cl_params, tmp_path: Path
+) -> None:
+    """A diverged model (here 1,000 deg) steers the simulated car as the node would send it:
+    +-node.max_steering_deg, so the log and its smoothness stay within what a servo can do."""
+    model = write_model(tmp_path / "wild.onnx", cl_params, gain=0.0, bias=1000.0, variant="wild")
+    log = drive(cl_params, OVAL, SteeringRunner(model, threads=1), camera=False, duration_s=0.3)
+    limit = cl_params.node.max_steering_deg
+    assert max(log.steering_deg) == pytest.approx(limit, abs=1e-9)
+    assert min(log.steering_deg) == 0.0  # before the first pair
+    m = drive_metrics(log, 0.99, 25.0)
+    assert m["steering_smoothness_deg_s"] == pytest.approx(limit / log.t_s[-1], rel=1e-3)
+
+
 def test_a_model_that_circles_hits_the_wall(cl_dir: Path, cl_params) -> None:
     runner = SteeringRunner(cl_dir / "circle.onnx", threads=1)
     log = drive(cl_params, OVAL, runner, camera=False, duration_s=8.0)

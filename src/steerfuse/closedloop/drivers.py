@@ -70,7 +70,8 @@ class ModelDriver:
                 self.predictions.append(
                     Prediction(int(cmd.stamp_ns), cmd.steering_deg, cmd.compute_ms)
                 )
-                self._pending.append((effect, cmd.steering_deg))
+                # what the car's node sends: clipped to the servo's range
+                self._pending.append((effect, cmd.clipped_deg(self.params.node.max_steering_deg)))
             else:
                 self._pending.append((effect, math.nan))  # a stop
 

@@ -149,8 +149,7 @@ class Ros1Node:
             msg.header.frame_id = p.frame_id
             if cmd.kind == "steer":
                 assert cmd.stamp_ns is not None
-                limit = p.max_steering_deg
-                deg = min(max(cmd.steering_deg, -limit), limit)
+                deg = cmd.clipped_deg(p.max_steering_deg)
                 msg.header.stamp = rospy.Time(
                     cmd.stamp_ns // 1_000_000_000, cmd.stamp_ns % 1_000_000_000
                 )

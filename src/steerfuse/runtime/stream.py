@@ -53,6 +53,11 @@ class Command:
     def steering_rad(self) -> float:
         return math.radians(self.steering_deg)
 
+    def clipped_deg(self, limit_deg: float) -> float:
+        """The steering sent to the servo, bounded by the node's `max_steering_deg` (a
+        non-finite prediction never gets here: the core makes it a stop)."""
+        return min(max(self.steering_deg, -limit_deg), limit_deg)
+
 
 @dataclass
 class LatencyStats:
