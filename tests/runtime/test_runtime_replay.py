@@ -65,6 +65,22 @@ def test_replay_reproduces_the_test_split_pair_by_pair(workspace) -> None:
     assert s["pairs"] == len(test) and s["latency_ms_p50"] > 0 and s["late_events"] == 0
 
 
+def test_replay_until_stops_at_the_first_pair_past_it(workspace) -> None:
+    """A movie's window: the same pairs and predictions as the whole replay, up to `until_s`."""
+    params = load_params(workspace.params_file)
+    whole = replay_bag(SteeringRunner(workspace.onnx, threads=1), workspace.test_bag, params)
+    until = whole.rows[len(whole.rows) // 2]["t_s"]
+    part = replay_bag(
+        SteeringRunner(workspace.onnx, threads=1), workspace.test_bag, params, until_s=until
+    )
+    k = len(part.rows)  # a poll may close more than one pair
+    assert len(whole.rows) // 2 + 1 <= k < len(whole.rows)
+    assert [r["t_ns"] for r in part.rows] == [r["t_ns"] for r in whole.rows[:k]]
+    assert [r["predicted_deg"] for r in part.rows] == pytest.approx(
+        [r["predicted_deg"] for r in whole.rows[:k]], abs=1e-6
+    )
+
+
 def test_run_command_prints_errors_and_latency_and_writes_the_csv(
     workspace, tmp_path: Path, capsys
 ) -> None:

@@ -316,7 +316,8 @@ def make_movie(
             f"movie {_name(Path(model))}", None, unit="pairs predicted", mode=progress
         ) as bar:
             counting = _Counting(runner, bar)
-            result = replay_bag(counting, bag, params)
+            until = None if duration_s is None else start_s + duration_s
+            result = replay_bag(counting, bag, params, until_s=until)
         name = _name(Path(model))
         if name in {t.name for t in tracks}:  # same file name in two folders
             name = f"{name}#{len(tracks) + 1}"

@@ -137,9 +137,16 @@ def _replay_core(runner: SteeringRunner, plan: BagPlan, params: Params) -> Steer
 
 
 def replay_bag(
-    runner: SteeringRunner, bag_path: str | Path, params: Params, *, strict: bool = False
+    runner: SteeringRunner,
+    bag_path: str | Path,
+    params: Params,
+    *,
+    strict: bool = False,
+    until_s: float | None = None,
 ) -> ReplayResult:
-    """Predict every cleansed pair of the bag with `runner`; see the module doc."""
+    """Predict every cleansed pair of the bag with `runner`; see the module doc. With
+    `until_s`, stop at the first pair that many seconds after the first scan or later (a
+    movie's window: the rest of the bag is neither decoded nor checked)."""
     path = Path(bag_path)
     name = path.name[: -len(path.suffix)] if path.suffix else path.name
     started = time.perf_counter()
@@ -178,8 +185,11 @@ def replay_bag(
             else:
                 core.feed_decoded(item, time_ns - plan.clock_offset_ns)
             emit(core.poll(time_ns))  # the bag clock (the pairer knows its offset)
-        emit(core.flush())
-        feed.check_paired(core.pairer.unpaired)
+            if until_s is not None and result.rows and result.rows[-1]["t_s"] >= until_s:
+                break
+        else:
+            emit(core.flush())
+            feed.check_paired(core.pairer.unpaired)
 
     recorded = np.asarray([r["recorded_deg"] for r in result.rows])
     predicted = np.asarray([r["predicted_deg"] for r in result.rows])
