@@ -177,3 +177,30 @@ def test_evaluate_writes_a_short_clip_of_the_exported_row(
     (run,) = client.search_runs([client.get_experiment_by_name("exporttest").experiment_id])
     logged = {a.path for a in client.list_artifacts(run.info.run_id, "plots")}
     assert "plots/test_clip.mp4" in logged
+
+
+def test_no_clip_of_an_export_made_from_another_checkpoint(workspace, tmp_path) -> None:
+    """A profile that keeps its models elsewhere but shares exports/ (the bench profile did)
+    gets no clip of the default pipeline's model."""
+    import shutil
+
+    from steerfuse.training.clip import write_test_clip
+
+    root = tmp_path / "root"
+    (root / "models").mkdir(parents=True)
+    shutil.copytree(workspace.model_dir, root / "models" / workspace.model_dir.name)
+    with open(root / "models" / workspace.model_dir.name / "model.ckpt", "ab") as fh:
+        fh.write(b"\0")  # another checkpoint (never loaded: only its hash is compared)
+    (root / "exports").symlink_to(workspace.onnx.parent)
+    import dataclasses
+
+    params = load_params(workspace.params_file)
+    movie = dataclasses.replace(params.movie, clip_start_s=0.2, clip_duration_s=0.5, height_px=96)
+    params = dataclasses.replace(params, movie=movie)
+    out = tmp_path / "clip.mp4"
+    variant = workspace.model_dir.name
+    note = write_test_clip(params, variant, variant, workspace.dataset, root, out)
+    assert "exported from another checkpoint" in note and not out.exists()
+    # the workspace's own checkpoint is the export's: that one gets its clip
+    note = write_test_clip(params, variant, variant, workspace.dataset, workspace.root, out)
+    assert note.startswith("clip ") and out.is_file()
