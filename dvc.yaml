@@ -231,6 +231,7 @@ stages:
       - src/steerfuse/progress.py
       - src/steerfuse/runtime/__init__.py
       - src/steerfuse/runtime/accuracy.py
+      - src/steerfuse/runtime/branches.py
       - src/steerfuse/runtime/metadata.py
       - src/steerfuse/runtime/movie.py
       - src/steerfuse/runtime/replay.py
@@ -337,6 +338,7 @@ stages:
         - src/steerfuse/progress.py
         - src/steerfuse/runtime/__init__.py
         - src/steerfuse/runtime/accuracy.py
+        - src/steerfuse/runtime/branches.py
         - src/steerfuse/runtime/metadata.py
         - src/steerfuse/runtime/movie.py
         - src/steerfuse/runtime/replay.py
@@ -410,6 +412,7 @@ stages:
         - src/steerfuse/progress.py
         - src/steerfuse/runtime/__init__.py
         - src/steerfuse/runtime/bench.py
+        - src/steerfuse/runtime/branches.py
         - src/steerfuse/runtime/metadata.py
         - src/steerfuse/runtime/overlap.py
         - src/steerfuse/runtime/runner.py
@@ -485,6 +488,7 @@ stages:
       - src/steerfuse/reports
       - src/steerfuse/runtime/__init__.py
       - src/steerfuse/runtime/accuracy.py
+      - src/steerfuse/runtime/branches.py
       - src/steerfuse/runtime/metadata.py
       - src/steerfuse/runtime/replay.py
       - src/steerfuse/runtime/runner.py

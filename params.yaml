@@ -243,7 +243,9 @@ export:
   parity_rounding_factor: 4.0   # or 4x PyTorch's own fp32 error (vs fp64) where that is larger
   register: true              # MLflow registered model steerfuse-EXPERIMENT-NAME ...
   alias: candidate            # ... with this alias
-  merge_branches: true        # fused rows: both encoders as one grouped-conv trunk (faster)
+  merge_branches: false       # true: both encoders as one grouped-conv trunk (one session's
+                              # fastest graph); false keeps them apart for runtime.execution:
+                              # branches, faster still on 2 cores (README, issue 17)
   centre_taps: true           # k x k convs that only see pooled 1x1 maps (RAMNet, SAFusion) as
                               # their centre taps: same outputs, RAMNet's file 2.0 -> ~0.1 GB
   quantization:               # INT8 static (onnxruntime.quantization), calibrated on training pairs
@@ -257,12 +259,14 @@ runtime:
   target_fps: 260.0           # the paper's CPU figure; `pass` = end-to-end FPS >= this
   threads: 0                  # onnxruntime intra-op threads (0 = all cores)
   inter_threads: 1            # onnxruntime inter-op threads (execution: parallel only)
-  execution: sequential       # sequential | parallel (independent graph branches at once)
+  execution: branches         # sequential | parallel (onnxruntime's parallel executor) |
+                              # branches (one 1-thread session per encoder branch, at once)
   spinning: true              # idle onnxruntime threads spin-wait (bench runtime --sweep)
   optimized_dir: null         # folder caching onnxruntime's optimised graph for this CPU
   target_ratio: 1.12          # slower CPU: pass = end to end >= this x plain model alone
   warmup: 5
   repetitions: 50
+  bench_block: 5              # sessions interleaved in blocks of 5 runs, each after 1 untimed
   bench_events_per_window: 50000  # synthetic events in one 25 ms window (DAVIS346 ~2 M ev/s)
   torch_eager: true           # PyTorch eager beside onnxruntime when torch is installed
 

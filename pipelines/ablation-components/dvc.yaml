@@ -124,6 +124,7 @@ stages:
       - src/steerfuse/progress.py
       - src/steerfuse/runtime/__init__.py
       - src/steerfuse/runtime/accuracy.py
+      - src/steerfuse/runtime/branches.py
       - src/steerfuse/runtime/metadata.py
       - src/steerfuse/runtime/movie.py
       - src/steerfuse/runtime/replay.py
@@ -206,6 +207,7 @@ stages:
       - src/steerfuse/reports
       - src/steerfuse/runtime/__init__.py
       - src/steerfuse/runtime/accuracy.py
+      - src/steerfuse/runtime/branches.py
       - src/steerfuse/runtime/metadata.py
       - src/steerfuse/runtime/replay.py
       - src/steerfuse/runtime/runner.py

@@ -58,6 +58,7 @@ stages:
       - src/steerfuse/preprocess
       - src/steerfuse/runtime/__init__.py
       - src/steerfuse/runtime/accuracy.py
+      - src/steerfuse/runtime/branches.py
       - src/steerfuse/runtime/metadata.py
       - src/steerfuse/runtime/replay.py
       - src/steerfuse/runtime/runner.py
@@ -149,6 +150,7 @@ stages:
         - src/steerfuse/preprocess
         - src/steerfuse/runtime/__init__.py
         - src/steerfuse/runtime/accuracy.py
+        - src/steerfuse/runtime/branches.py
         - src/steerfuse/runtime/metadata.py
         - src/steerfuse/runtime/replay.py
         - src/steerfuse/runtime/runner.py
@@ -233,6 +235,7 @@ stages:
       - src/steerfuse/reports
       - src/steerfuse/runtime/__init__.py
       - src/steerfuse/runtime/accuracy.py
+      - src/steerfuse/runtime/branches.py
       - src/steerfuse/runtime/metadata.py
       - src/steerfuse/runtime/replay.py
       - src/steerfuse/runtime/runner.py

@@ -236,6 +236,7 @@ stages:
         - src/steerfuse/progress.py
         - src/steerfuse/runtime/__init__.py
         - src/steerfuse/runtime/accuracy.py
+        - src/steerfuse/runtime/branches.py
         - src/steerfuse/runtime/metadata.py
         - src/steerfuse/runtime/movie.py
         - src/steerfuse/runtime/replay.py
@@ -321,6 +322,7 @@ stages:
         - src/steerfuse/progress.py
         - src/steerfuse/runtime/__init__.py
         - src/steerfuse/runtime/accuracy.py
+        - src/steerfuse/runtime/branches.py
         - src/steerfuse/runtime/metadata.py
         - src/steerfuse/runtime/movie.py
         - src/steerfuse/runtime/replay.py
@@ -390,6 +392,7 @@ stages:
         - src/steerfuse/progress.py
         - src/steerfuse/runtime/__init__.py
         - src/steerfuse/runtime/bench.py
+        - src/steerfuse/runtime/branches.py
         - src/steerfuse/runtime/metadata.py
         - src/steerfuse/runtime/overlap.py
         - src/steerfuse/runtime/runner.py
@@ -464,6 +467,7 @@ stages:
       - src/steerfuse/reports
       - src/steerfuse/runtime/__init__.py
       - src/steerfuse/runtime/accuracy.py
+      - src/steerfuse/runtime/branches.py
       - src/steerfuse/runtime/metadata.py
       - src/steerfuse/runtime/replay.py
       - src/steerfuse/runtime/runner.py

@@ -14,6 +14,7 @@ from steerfuse.config import DEFAULT_PARAMS, load_params
 from steerfuse.data import open_dataset
 from steerfuse.errors import SteerfuseError
 from steerfuse.export.branch_merge import MergedBranches, can_merge, export_module, merge_encoders
+from steerfuse.export.variant import parity_pairs
 from steerfuse.models import build_network, prediction_only
 from steerfuse.models.backbones import Encoder
 from steerfuse.preprocess.normalise import normalise_pair
@@ -52,12 +53,59 @@ def test_merged_trunk_predicts_what_the_two_branches_do_on_every_test_pair(works
     assert _convs(merged) == _convs(network) - enc
 
 
-def test_the_export_is_the_merged_graph(workspace) -> None:
+def test_the_default_export_keeps_the_branches_apart_for_the_branch_runner(workspace) -> None:
+    """export.merge_branches is off by default: the car's runner (runtime.execution:
+    branches) cuts the graph into its two encoders and runs them at once, with the same
+    predictions as one session of the whole file."""
+    from steerfuse.runtime.branches import BranchedSession
+    from steerfuse.runtime.runner import SteeringRunner
+    from steerfuse.runtime.session import SessionConfig
+
     report = json.loads(workspace.report.read_text())
-    assert report["merged_branches"] is True
+    params = load_params(workspace.params_file)
+    assert report["merged_branches"] is False and params.export.merge_branches is False
     assert report["centre_taps"] == []  # ours' block has no k x k convolution on 1x1 maps
-    assert load_params(workspace.params_file).export.merge_branches is True
-    model = onnx.load(str(workspace.onnx))
+    assert params.runtime.execution == "branches"
+    one = SteeringRunner(workspace.onnx, session=SessionConfig(execution="sequential"))
+    two = SteeringRunner(workspace.onnx, session=SessionConfig(execution="branches"))
+    assert isinstance(two.session, BranchedSession)
+    assert set(two.session.branches.cut.branches) == {"depth", "events"}
+    depth, events, _ = parity_pairs(workspace.dataset, load_trained(workspace.model_dir).stats, 6)
+    np.testing.assert_allclose(two.infer(depth, events), one.infer(depth, events), atol=1e-5)
+    for i in range(len(depth)):  # batch 1, as on the car
+        np.testing.assert_allclose(
+            two.infer(depth[i : i + 1], events[i : i + 1]),
+            one.infer(depth[i : i + 1], events[i : i + 1]),
+            atol=1e-5,
+        )
+
+
+def test_the_merged_export_is_the_merged_graph(workspace, tmp_path) -> None:
+    import yaml
+
+    from steerfuse.export.variant import export_variant
+
+    pfile = tmp_path / "params.yaml"
+    pfile.write_text(
+        yaml.safe_dump(
+            {
+                "extends": str(workspace.params_file),
+                "paths": {
+                    "dataset": str(workspace.dataset),
+                    "models": str(workspace.model_dir.parent),
+                },
+                "export": {
+                    "out_dir": str(tmp_path / "exports"),
+                    "merge_branches": True,
+                    "quantization": {"enabled": False},
+                },
+                "tracking": {"enabled": False},
+            }
+        )
+    )
+    report = export_variant(load_params(pfile), "ours", root=tmp_path)
+    assert report["merged_branches"] is True
+    model = onnx.load(report["onnx"])
     convs = sum(n.op_type == "Conv" for n in model.graph.node)
     network = load_trained(workspace.model_dir).module.network
     assert convs == _convs(network) - _convs(network.lidar_encoder)

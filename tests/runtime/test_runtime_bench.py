@@ -56,7 +56,7 @@ def test_json_figures_beside_pytorch_eager_written_and_logged(
     lat = res["scan_latency_ms"]
     assert 0 < lat["p50"] <= lat["p99"] <= lat["max"] and res["scan_period_ms"] == 25.0
     assert 0 <= res["over_period_share"] <= 1
-    assert res["session"]["threads"] == 1 and res["session"]["execution"] == "sequential"
+    assert res["session"]["threads"] == 1 and res["session"]["execution"] == "branches"
     assert res["model_pass"] is (res["fps"] >= 260.0)
     assert 0 < res["latency_ms_p50"] <= res["latency_ms_p99"]
     assert res["end_to_end_fps"] < res["fps"] * 1.5  # preprocessing can only add time (noise aside)

@@ -120,6 +120,7 @@ def run(args: argparse.Namespace) -> int:
         baseline=args.baseline,
         sweep=args.sweep,
         overlap=args.sweep,
+        block=rt.bench_block,
     )
     progress.update()
     if rt.torch_eager and not args.no_torch:

@@ -39,8 +39,9 @@ class ExportParams:
     register: bool = True  # register the logged ONNX model in MLflow with alias `candidate`
     alias: str = "candidate"
     # fused rows: both encoder branches as one trunk of grouped convolutions (horizontal
-    # fusion, export/branch_merge.py): half the operators, same arithmetic, parity-checked
-    merge_branches: bool = True
+    # fusion, export/branch_merge.py): half the operators, same arithmetic, parity-checked;
+    # off by default: apart, the runner runs the branches on their own cores (`branches`)
+    merge_branches: bool = False
     # k x k convolutions that only see pooled 1x1 maps (RAMNet's gates, SAFusion's) exported
     # as 1x1 convolutions of their centre taps (export/centre_taps.py): the same outputs,
     # parity-checked; RAMNet's file 2.0 GB -> ~0.1 GB
@@ -66,7 +67,7 @@ class RuntimeParams:
     threads: int = 0  # onnxruntime intra-op threads; 0 = onnxruntime's default (all cores)
     # the session options of runtime/session.py (what `bench runtime --sweep` measures)
     inter_threads: int = 1
-    execution: Literal["sequential", "parallel"] = "sequential"
+    execution: Literal["sequential", "parallel", "branches"] = "branches"
     spinning: bool = True
     optimized_dir: str | None = None  # cache of onnxruntime's optimised graph for this CPU
     # the slower-machine criterion: end to end >= this x a plain session's model alone
@@ -74,6 +75,9 @@ class RuntimeParams:
     target_ratio: float = 1.12
     warmup: int = 20  # untimed runs before measuring
     repetitions: int = 200  # timed batch-1 runs
+    # the benchmark interleaves its sessions in blocks of this many runs, each after one
+    # untimed run (a spinning session's threads slow whatever runs right after it)
+    bench_block: int = 5
     # synthetic end-to-end input: events in one scan window (DAVIS346 at ~2 M ev/s, 40 Hz)
     bench_events_per_window: int = 50_000
     # torch eager beside onnxruntime in the benchmark (when torch is importable)
@@ -88,5 +92,7 @@ class RuntimeParams:
             raise ValueError("target_ratio must be positive")
         if self.warmup < 0 or self.repetitions < 1:
             raise ValueError("warmup must be >= 0 and repetitions >= 1")
+        if self.bench_block < 1:
+            raise ValueError("bench_block must be at least 1")
         if self.bench_events_per_window < 0:
             raise ValueError("bench_events_per_window must not be negative")

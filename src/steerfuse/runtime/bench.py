@@ -17,6 +17,12 @@ the runner's preprocessing (numpy + onnxruntime only; the PyTorch comparison liv
 - a sweep (optional): further session options (`SWEEP`), model alone, interleaved too, and
   the throughput with preprocessing overlapped with inference (`overlap.py`).
 
+Interleaving is by blocks: each round runs every timed function `block` times in a row
+(in a fresh random order of functions per round), after one untimed call. A session
+with spinning worker threads keeps them spinning for a while after its run; timed right
+after it, another session shared the cores with them (measured on 2 cores: one session
+per branch 7.3 ms right after two-thread spinning sessions, 4.4 ms without them).
+
 The input is synthetic but shaped like the car's: a corridor scan of the model's LaserScan
 layout and `events_per_window` uniformly spread events over one 25 ms window.
 """
@@ -44,6 +50,7 @@ SWEEP: dict[str, SessionConfig] = {
     "no_spinning": SessionConfig(spinning=False),
     "one_thread": SessionConfig(threads=1),
     "parallel_2x1": SessionConfig(threads=1, inter_threads=2, execution="parallel"),
+    "branches": SessionConfig(execution="branches"),
 }
 
 
@@ -117,6 +124,7 @@ def benchmark(
     baseline: str | None = None,
     sweep: bool = False,
     overlap: bool = False,
+    block: int = 5,
 ) -> dict[str, Any]:
     """The figures of the module doc, as one JSON-able dict (keys documented in exports/README.md)."""
     load_before = machine()["load_average_1min"]
@@ -162,9 +170,12 @@ def benchmark(
     samples: dict[str, list[float]] = {k: [] for k in timed}
     order = np.random.default_rng(0)
     names = list(timed)
-    for _ in range(repetitions):
+    for r in range(0, repetitions, block):
         for k in order.permutation(names):
-            samples[str(k)].append(_timed(timed[str(k)]))
+            fn = timed[str(k)]
+            fn()  # untimed: the previous function's spinning threads wind down meanwhile
+            for _ in range(min(block, repetitions - r)):
+                samples[str(k)].append(_timed(fn))
     bare_s, runner_s, e2e_s = samples["model"], samples["runner"], samples["end_to_end"]
     other_s = {k: samples[k] for k in other_fns}
     checks_s = [_timed(checks) for _ in range(max(repetitions, 1000))]
@@ -203,6 +214,7 @@ def benchmark(
         "onnxruntime_threads": "default (all cores)" if threads == 0 else threads,
         "warmup": warmup,
         "repetitions": repetitions,
+        "block": block,
         "fps": fps,
         "latency_ms_p50": model["p50"],
         "latency_ms_p99": model["p99"],

@@ -5,7 +5,10 @@ runtime` to help on a car's CPU is switched on there, not in code. numpy + onnxr
 
 - threads: intra-op threads (0 = onnxruntime's default, all cores);
 - inter_threads / execution: `parallel` runs independent branches of the graph (an unmerged
-  export's two encoders) concurrently on `inter_threads` threads;
+  export's two encoders) concurrently on `inter_threads` threads (onnxruntime's parallel
+  executor); `branches` cuts the graph into one single-threaded session per encoder branch
+  and the head, and runs the branches on their own threads at once (`runtime/branches.py`;
+  `threads: 1` runs them one after the other);
 - spinning: whether idle worker threads spin-wait for work (lower latency on an idle CPU,
   wasted cycles on a shared one);
 - optimized_dir: where onnxruntime's fully optimised graph for this CPU is saved on first
@@ -32,7 +35,7 @@ class SessionConfig:
 
     threads: int = 0
     inter_threads: int = 1
-    execution: Literal["sequential", "parallel"] = "sequential"
+    execution: Literal["sequential", "parallel", "branches"] = "sequential"
     spinning: bool = True
     optimized_dir: str | None = None
 
@@ -49,10 +52,10 @@ class SessionConfig:
         values.update({k: v for k, v in override.items() if v is not None})
         return cls(**values)
 
-    def options(self) -> ort.SessionOptions:
+    def options(self, threads: int | None = None) -> ort.SessionOptions:
         options = ort.SessionOptions()
         options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
-        options.intra_op_num_threads = self.threads
+        options.intra_op_num_threads = self.threads if threads is None else threads
         options.inter_op_num_threads = self.inter_threads
         options.execution_mode = (
             ort.ExecutionMode.ORT_PARALLEL
@@ -91,6 +94,10 @@ def open_session(path: str | Path, config: SessionConfig | None = None) -> ort.I
     options = config.options()
     load = path
     try:
+        if config.execution == "branches":
+            branched = _open_branched(path, config)
+            if branched is not None:
+                return branched
         if config.optimized_dir is not None:
             cached = optimized_path(path, config.optimized_dir)
             if cached.is_file():
@@ -107,6 +114,19 @@ def open_session(path: str | Path, config: SessionConfig | None = None) -> ort.I
         raise SteerfuseError(
             f"not a loadable ONNX model (onnxruntime: {_first_line(exc)})", file=str(load)
         ) from None
+
+
+def _open_branched(path: Path, config: SessionConfig) -> Any:
+    """The branch sessions behind the whole graph's (None: the graph has no branch cut)."""
+    from steerfuse.runtime.branches import BranchedSession, open_branches
+
+    one = config.options(threads=1)
+    one.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
+    branches = open_branches(path, one, parallel=config.threads != 1)
+    if branches is None:
+        return None
+    whole = ort.InferenceSession(str(path), one, providers=["CPUExecutionProvider"])
+    return BranchedSession(whole, branches)
 
 
 def _write_optimized(model: Path, cached: Path, config: SessionConfig) -> None:

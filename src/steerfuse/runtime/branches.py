@@ -1,0 +1,150 @@
+"""One onnxruntime session per encoder branch, run on their own cores at once.
+
+At batch 1 and 87x65 a fused row's graph is hundreds of small operators: a second intra-op
+thread barely helps any of them (measured on 2 cores: `ours` 6.4 ms with two threads, 6.7-7.0
+ms with one). The two encoders, though, are independent until the fusion block. Here the
+exported graph is cut where the branches meet: the part that reads only `depth`, the part
+that reads only `events` (one single-threaded session each, run concurrently: onnxruntime
+releases the GIL) and the head that combines them. The arithmetic is the graph's own, node
+for node, so the predictions are the one-session predictions.
+
+The cut is found from the graph alone (which nodes each input reaches), so every export
+with separate branches is cut the same way; a graph whose inputs meet at once (the merged
+trunk of `export.merge_branches`) or a row that reads one input (LiDAR-only) has nothing to
+run in parallel and keeps one session. numpy + onnxruntime + onnx (no torch).
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import onnxruntime as ort
+
+
+@dataclass(frozen=True)
+class Cut:
+    """Where the graph splits: each input's branch outputs, and the graph's outputs."""
+
+    branches: dict[str, list[str]]  # graph input -> the tensors its branch hands the head
+    outputs: list[str]
+
+
+def find_cut(model) -> Cut | None:
+    """The branch cut of a shape-inferred `onnx.ModelProto`, or None when fewer than two
+    inputs each reach a part of their own before they meet."""
+    graph = model.graph
+    inputs = [i.name for i in graph.input]
+    reach: dict[str, frozenset[str]] = {name: frozenset([name]) for name in inputs}
+    for init in graph.initializer:
+        reach.setdefault(init.name, frozenset())
+    handed: dict[str, str] = {}  # a tensor reaching one input only, read by a node reaching both
+    for node in graph.node:  # ONNX graphs are topologically sorted
+        sources = [reach.get(name, frozenset()) for name in node.input if name]
+        here = frozenset().union(*sources) if sources else frozenset()
+        for name in node.output:
+            reach[name] = here
+        if len(here) > 1:
+            for name in node.input:
+                if name and len(reach.get(name, ())) == 1:
+                    handed[name] = next(iter(reach[name]))
+    for out in graph.output:  # a branch that is itself a graph output: no head to cut off
+        if len(reach.get(out.name, ())) < 2:
+            return None
+    branches: dict[str, list[str]] = {}
+    for tensor, source in handed.items():
+        branches.setdefault(source, []).append(tensor)
+    # an input read as it is where the branches meet (the merged trunk's concatenation) has
+    # no work of its own to run apart
+    if len(branches) < 2 or any(source in tensors for source, tensors in branches.items()):
+        return None
+    typed = {v.name for v in graph.value_info}
+    if any(t not in typed for t in handed):  # the parts' inputs and outputs need their types
+        return None
+    return Cut({k: branches[k] for k in inputs if k in branches}, [o.name for o in graph.output])
+
+
+def _part(model, inputs: list[str], outputs: list[str]) -> bytes:
+    """The serialised subgraph from `inputs` to `outputs` (onnx's own extractor)."""
+    from onnx.utils import Extractor
+
+    return Extractor(model).extract_model(inputs, outputs).SerializeToString()
+
+
+class BranchSessions:
+    """The graph as one single-threaded session per branch plus the head's session;
+    `run(feed)` runs the branches concurrently (`parallel`) or one after the other."""
+
+    def __init__(self, model, cut: Cut, options: ort.SessionOptions, parallel: bool) -> None:
+        def session(inputs: list[str], outputs: list[str]) -> ort.InferenceSession:
+            return ort.InferenceSession(
+                _part(model, inputs, outputs), options, providers=["CPUExecutionProvider"]
+            )
+
+        self.cut = cut
+        self._branches = [
+            (name, tensors, session([name], tensors)) for name, tensors in cut.branches.items()
+        ]
+        handed = [t for _, tensors, _ in self._branches for t in tensors]
+        self._head = session(handed, cut.outputs)
+        self._pool = ThreadPoolExecutor(len(self._branches) - 1) if parallel else None
+
+    @property
+    def parallel(self) -> bool:
+        return self._pool is not None
+
+    def run(self, outputs: list[str], feed: dict[str, np.ndarray]) -> list[np.ndarray]:
+        """Like `InferenceSession.run` on the whole graph (the outputs it was cut for)."""
+        jobs = [(tensors, sess, {name: feed[name]}) for name, tensors, sess in self._branches]
+        if self._pool is None:
+            results = [sess.run(tensors, f) for tensors, sess, f in jobs]
+        else:
+            pending = [self._pool.submit(sess.run, tensors, f) for tensors, sess, f in jobs[1:]]
+            first = jobs[0][1].run(jobs[0][0], jobs[0][2])
+            results = [first, *(p.result() for p in pending)]
+        handed = {
+            t: value
+            for (tensors, _, _), values in zip(jobs, results, strict=True)
+            for t, value in zip(tensors, values, strict=True)
+        }
+        out = self._head.run(None, handed)
+        by_name = dict(zip(self.cut.outputs, out, strict=True))
+        return [by_name[name] for name in outputs]
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=False)
+
+
+class BranchedSession:
+    """What the runner and the benchmark use as the session: the whole graph's session
+    answers for inputs, outputs and metadata (it is opened single-threaded and never run),
+    the branch sessions run it."""
+
+    def __init__(self, whole: ort.InferenceSession, branches: BranchSessions) -> None:
+        self.whole, self.branches = whole, branches
+
+    def get_inputs(self):
+        return self.whole.get_inputs()
+
+    def get_outputs(self):
+        return self.whole.get_outputs()
+
+    def get_modelmeta(self):
+        return self.whole.get_modelmeta()
+
+    def run(self, output_names, input_feed, run_options=None) -> list[np.ndarray]:
+        names = output_names or self.branches.cut.outputs
+        return self.branches.run(list(names), input_feed)
+
+
+def open_branches(path: Path, options: ort.SessionOptions, parallel: bool) -> BranchSessions | None:
+    """The branch sessions of the model at `path`, or None when its graph has no cut."""
+    import onnx
+
+    # the types and shapes of the tensors at the cut (the exporter writes most, not all)
+    model = onnx.shape_inference.infer_shapes(onnx.load(str(path)))
+    cut = find_cut(model)
+    return None if cut is None else BranchSessions(model, cut, options, parallel)
