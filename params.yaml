@@ -264,9 +264,9 @@ runtime:
   spinning: true              # idle onnxruntime threads spin-wait (bench runtime --sweep)
   optimized_dir: null         # folder caching onnxruntime's optimised graph for this CPU
   target_ratio: 1.12          # slower CPU: pass = end to end >= this x plain model alone
-  warmup: 5
+  warmup: 5                   # untimed runs before each block of timed runs
   repetitions: 50
-  bench_block: 5              # sessions interleaved in blocks of 5 runs, each after 1 untimed
+  bench_block: 25             # sessions interleaved in blocks of 25 timed runs (runtime/bench.py)
   bench_events_per_window: 50000  # synthetic events in one 25 ms window (DAVIS346 ~2 M ev/s)
   torch_eager: true           # PyTorch eager beside onnxruntime when torch is installed
 

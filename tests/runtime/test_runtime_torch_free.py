@@ -14,7 +14,7 @@ TRAINING_ONLY = (
     "pytorch_lightning",
     "torchmetrics",
     "mlflow",
-    "onnx",
+    # onnx itself is in the car's base install (the runner cuts graphs into branches)
     "onnxscript",
     "onnx_ir",
     "matplotlib",

@@ -73,11 +73,11 @@ class RuntimeParams:
     # the slower-machine criterion: end to end >= this x a plain session's model alone
     # (260 / 232.8: the target over the model alone measured before issue 17)
     target_ratio: float = 1.12
-    warmup: int = 20  # untimed runs before measuring
+    warmup: int = 20  # untimed runs before each block of timed runs
     repetitions: int = 200  # timed batch-1 runs
-    # the benchmark interleaves its sessions in blocks of this many runs, each after one
-    # untimed run (a spinning session's threads slow whatever runs right after it)
-    bench_block: int = 5
+    # the benchmark interleaves its sessions in blocks of this many timed runs (a spinning
+    # session's threads slow whatever runs right after it: runtime/bench.py)
+    bench_block: int = 25
     # synthetic end-to-end input: events in one scan window (DAVIS346 at ~2 M ev/s, 40 Hz)
     bench_events_per_window: int = 50_000
     # torch eager beside onnxruntime in the benchmark (when torch is importable)

@@ -18,10 +18,12 @@ the runner's preprocessing (numpy + onnxruntime only; the PyTorch comparison liv
   the throughput with preprocessing overlapped with inference (`overlap.py`).
 
 Interleaving is by blocks: each round runs every timed function `block` times in a row
-(in a fresh random order of functions per round), after one untimed call. A session
-with spinning worker threads keeps them spinning for a while after its run; timed right
-after it, another session shared the cores with them (measured on 2 cores: one session
-per branch 7.3 ms right after two-thread spinning sessions, 4.4 ms without them).
+(in a fresh random order of functions per round), after `warmup` untimed calls. A session
+with spinning worker threads keeps them spinning for tens of milliseconds after its runs;
+timed right after it, another session shares the cores with them (measured on 2 cores, the
+branch sessions of `ours`: 7.5 ms a run in blocks of 5 after a spinning two-thread session,
+3.7 ms after a non-spinning one or none; in blocks of 25 after 5 (10) untimed calls 3.9
+(4.1) ms against 3.7-3.9 ms in a process of their own).
 
 The input is synthetic but shaped like the car's: a corridor scan of the model's LaserScan
 layout and `events_per_window` uniformly spread events over one 25 ms window.
@@ -124,7 +126,7 @@ def benchmark(
     baseline: str | None = None,
     sweep: bool = False,
     overlap: bool = False,
-    block: int = 5,
+    block: int = 25,
 ) -> dict[str, Any]:
     """The figures of the module doc, as one JSON-able dict (keys documented in exports/README.md)."""
     load_before = machine()["load_average_1min"]
@@ -164,16 +166,14 @@ def benchmark(
     # every figure compared with another is timed in one loop, in a fresh random order each
     # repetition: under load the first call of a round measurably fares better than the last
     timed = {"model": bare, "runner": wrapped, "end_to_end": car_step, **other_fns}
-    for _ in range(warmup):
-        for fn in timed.values():
-            fn()
     samples: dict[str, list[float]] = {k: [] for k in timed}
     order = np.random.default_rng(0)
     names = list(timed)
     for r in range(0, repetitions, block):
         for k in order.permutation(names):
             fn = timed[str(k)]
-            fn()  # untimed: the previous function's spinning threads wind down meanwhile
+            for _ in range(warmup):  # untimed, while the previous session's threads still spin
+                fn()
             for _ in range(min(block, repetitions - r)):
                 samples[str(k)].append(_timed(fn))
     bare_s, runner_s, e2e_s = samples["model"], samples["runner"], samples["end_to_end"]
