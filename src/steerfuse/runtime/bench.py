@@ -22,8 +22,8 @@ Interleaving is by blocks: each round runs every timed function `block` times in
 with spinning worker threads keeps them spinning for tens of milliseconds after its runs;
 timed right after it, another session shares the cores with them (measured on 2 cores, the
 branch sessions of `ours`: 7.5 ms a run in blocks of 5 after a spinning two-thread session,
-3.7 ms after a non-spinning one or none; in blocks of 25 after 5 (10) untimed calls 3.9
-(4.1) ms against 3.7-3.9 ms in a process of their own).
+3.7 ms after a non-spinning one or none; in blocks of 25 after 5 (10) untimed calls 4.1
+(3.9) ms against 3.7-3.9 ms in a process of their own).
 
 The input is synthetic but shaped like the car's: a corridor scan of the model's LaserScan
 layout and `events_per_window` uniformly spread events over one 25 ms window.
@@ -164,7 +164,7 @@ def benchmark(
 
     other_fns = {k: run_other(s) for k, s in others.items()}
     # every figure compared with another is timed in one loop, in a fresh random order each
-    # repetition: under load the first call of a round measurably fares better than the last
+    # round: under load the first block of a round measurably fares better than the last
     timed = {"model": bare, "runner": wrapped, "end_to_end": car_step, **other_fns}
     samples: dict[str, list[float]] = {k: [] for k in timed}
     order = np.random.default_rng(0)

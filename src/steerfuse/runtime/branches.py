@@ -113,10 +113,6 @@ class BranchSessions:
         by_name = dict(zip(self.cut.outputs, out, strict=True))
         return [by_name[name] for name in outputs]
 
-    def close(self) -> None:
-        if self._pool is not None:
-            self._pool.shutdown(wait=False)
-
 
 class BranchedSession:
     """What the runner and the benchmark use as the session: the whole graph's session
