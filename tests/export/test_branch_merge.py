@@ -69,7 +69,7 @@ def test_the_default_export_keeps_the_branches_apart_for_the_branch_runner(works
     one = SteeringRunner(workspace.onnx, session=SessionConfig(execution="sequential"))
     two = SteeringRunner(workspace.onnx, session=SessionConfig(execution="branches"))
     assert isinstance(two.session, BranchedSession)
-    assert set(two.session.branches.cut.branches) == {"depth", "events"}
+    assert set(two.session.cut.branches) == {"depth", "events"}
     depth, events, _ = parity_pairs(workspace.dataset, load_trained(workspace.model_dir).stats, 6)
     np.testing.assert_allclose(two.infer(depth, events), one.infer(depth, events), atol=1e-5)
     for i in range(len(depth)):  # batch 1, as on the car

@@ -110,7 +110,7 @@ def test_branch_sessions_predict_what_the_whole_graph_predicts(tmp_path: Path, t
     whole = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
     branched = open_session(path, SessionConfig(threads=threads, execution="branches"))
     assert isinstance(branched, BranchedSession)
-    assert branched.branches.parallel == (threads != 1)
+    assert branched.parallel == (threads != 1)
     assert [i.name for i in branched.get_inputs()] == ["depth", "events"]
     for batch in (1, 4):
         feed = _feed(batch)

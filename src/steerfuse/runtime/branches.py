@@ -73,17 +73,26 @@ def _part(model, inputs: list[str], outputs: list[str]) -> bytes:
     return Extractor(model).extract_model(inputs, outputs).SerializeToString()
 
 
-class BranchSessions:
-    """The graph as one single-threaded session per branch plus the head's session;
-    `run(feed)` runs the branches concurrently (`parallel`) or one after the other."""
+class BranchedSession:
+    """The graph as one single-threaded session per branch plus the head's, used where an
+    `InferenceSession` is: `run` runs the branches concurrently (`parallel`) or one after the
+    other; inputs, outputs and metadata come from the whole graph's session (opened
+    single-threaded, never run)."""
 
-    def __init__(self, model, cut: Cut, options: ort.SessionOptions, parallel: bool) -> None:
+    def __init__(
+        self,
+        whole: ort.InferenceSession,
+        model,
+        cut: Cut,
+        options: ort.SessionOptions,
+        parallel: bool,
+    ) -> None:
         def session(inputs: list[str], outputs: list[str]) -> ort.InferenceSession:
             return ort.InferenceSession(
                 _part(model, inputs, outputs), options, providers=["CPUExecutionProvider"]
             )
 
-        self.cut = cut
+        self.whole, self.cut = whole, cut
         self._branches = [
             (name, tensors, session([name], tensors)) for name, tensors in cut.branches.items()
         ]
@@ -95,9 +104,18 @@ class BranchSessions:
     def parallel(self) -> bool:
         return self._pool is not None
 
-    def run(self, outputs: list[str], feed: dict[str, np.ndarray]) -> list[np.ndarray]:
+    def get_inputs(self):
+        return self.whole.get_inputs()
+
+    def get_outputs(self):
+        return self.whole.get_outputs()
+
+    def get_modelmeta(self):
+        return self.whole.get_modelmeta()
+
+    def run(self, output_names, input_feed, run_options=None) -> list[np.ndarray]:
         """Like `InferenceSession.run` on the whole graph (the outputs it was cut for)."""
-        jobs = [(tensors, sess, {name: feed[name]}) for name, tensors, sess in self._branches]
+        jobs = [(tensors, sess, {name: input_feed[name]}) for name, tensors, sess in self._branches]
         if self._pool is None:
             results = [sess.run(tensors, f) for tensors, sess, f in jobs]
         else:
@@ -109,38 +127,20 @@ class BranchSessions:
             for (tensors, _, _), values in zip(jobs, results, strict=True)
             for t, value in zip(tensors, values, strict=True)
         }
-        out = self._head.run(None, handed)
-        by_name = dict(zip(self.cut.outputs, out, strict=True))
-        return [by_name[name] for name in outputs]
+        by_name = dict(zip(self.cut.outputs, self._head.run(None, handed), strict=True))
+        return [by_name[name] for name in (output_names or self.cut.outputs)]
 
 
-class BranchedSession:
-    """What the runner and the benchmark use as the session: the whole graph's session
-    answers for inputs, outputs and metadata (it is opened single-threaded and never run),
-    the branch sessions run it."""
-
-    def __init__(self, whole: ort.InferenceSession, branches: BranchSessions) -> None:
-        self.whole, self.branches = whole, branches
-
-    def get_inputs(self):
-        return self.whole.get_inputs()
-
-    def get_outputs(self):
-        return self.whole.get_outputs()
-
-    def get_modelmeta(self):
-        return self.whole.get_modelmeta()
-
-    def run(self, output_names, input_feed, run_options=None) -> list[np.ndarray]:
-        names = output_names or self.branches.cut.outputs
-        return self.branches.run(list(names), input_feed)
-
-
-def open_branches(path: Path, options: ort.SessionOptions, parallel: bool) -> BranchSessions | None:
+def open_branches(
+    path: Path, options: ort.SessionOptions, parallel: bool
+) -> BranchedSession | None:
     """The branch sessions of the model at `path`, or None when its graph has no cut."""
     import onnx
 
     # the types and shapes of the tensors at the cut (the exporter writes most, not all)
     model = onnx.shape_inference.infer_shapes(onnx.load(str(path)))
     cut = find_cut(model)
-    return None if cut is None else BranchSessions(model, cut, options, parallel)
+    if cut is None:
+        return None
+    whole = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+    return BranchedSession(whole, model, cut, options, parallel)

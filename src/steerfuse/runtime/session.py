@@ -118,15 +118,11 @@ def open_session(path: str | Path, config: SessionConfig | None = None) -> ort.I
 
 def _open_branched(path: Path, config: SessionConfig) -> Any:
     """The branch sessions behind the whole graph's (None: the graph has no branch cut)."""
-    from steerfuse.runtime.branches import BranchedSession, open_branches
+    from steerfuse.runtime.branches import open_branches
 
     one = config.options(threads=1)
     one.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
-    branches = open_branches(path, one, parallel=config.threads != 1)
-    if branches is None:
-        return None
-    whole = ort.InferenceSession(str(path), one, providers=["CPUExecutionProvider"])
-    return BranchedSession(whole, branches)
+    return open_branches(path, one, parallel=config.threads != 1)
 
 
 def _write_optimized(model: Path, cached: Path, config: SessionConfig) -> None:
