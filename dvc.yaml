@@ -11,29 +11,12 @@ stages:
         # source: python -m steerfuse.devtools.dvc_deps --write
         - src/steerfuse/__init__.py
         - src/steerfuse/atomic.py
-        - src/steerfuse/bags/__init__.py
-        - src/steerfuse/bags/types.py
-        - src/steerfuse/bags/writer.py
+        - src/steerfuse/bags
         - src/steerfuse/commands/__init__.py
         - src/steerfuse/commands/simulate.py
-        - src/steerfuse/config/__init__.py
-        - src/steerfuse/config/common.py
-        - src/steerfuse/config/drive.py
-        - src/steerfuse/config/extract.py
-        - src/steerfuse/config/loader.py
-        - src/steerfuse/config/model.py
-        - src/steerfuse/config/movie.py
-        - src/steerfuse/config/node.py
-        - src/steerfuse/config/overlay.py
-        - src/steerfuse/config/report.py
-        - src/steerfuse/config/robustness.py
-        - src/steerfuse/config/runtime.py
-        - src/steerfuse/config/sim.py
-        - src/steerfuse/config/study.py
-        - src/steerfuse/config/train.py
+        - src/steerfuse/config
         - src/steerfuse/errors.py
-        - src/steerfuse/preprocess/__init__.py
-        - src/steerfuse/preprocess/geometry.py
+        - src/steerfuse/preprocess
         - src/steerfuse/progress.py
         - src/steerfuse/sim
       params:
@@ -50,43 +33,11 @@ stages:
       # source: python -m steerfuse.devtools.dvc_deps --write
       - src/steerfuse/__init__.py
       - src/steerfuse/atomic.py
-      - src/steerfuse/bags/__init__.py
-      - src/steerfuse/bags/event_packet.py
-      - src/steerfuse/bags/events.py
-      - src/steerfuse/bags/integrity.py
-      - src/steerfuse/bags/reader.py
-      - src/steerfuse/bags/ros1_linear.py
-      - src/steerfuse/bags/storage_check.py
-      - src/steerfuse/bags/types.py
+      - src/steerfuse/bags
       - src/steerfuse/commands/__init__.py
       - src/steerfuse/commands/extract.py
-      - src/steerfuse/config/__init__.py
-      - src/steerfuse/config/common.py
-      - src/steerfuse/config/drive.py
-      - src/steerfuse/config/extract.py
-      - src/steerfuse/config/loader.py
-      - src/steerfuse/config/model.py
-      - src/steerfuse/config/movie.py
-      - src/steerfuse/config/node.py
-      - src/steerfuse/config/overlay.py
-      - src/steerfuse/config/report.py
-      - src/steerfuse/config/robustness.py
-      - src/steerfuse/config/runtime.py
-      - src/steerfuse/config/sim.py
-      - src/steerfuse/config/study.py
-      - src/steerfuse/config/train.py
-      - src/steerfuse/data/__init__.py
-      - src/steerfuse/data/alloc.py
-      - src/steerfuse/data/cleansing.py
-      - src/steerfuse/data/dataset.py
-      - src/steerfuse/data/extract.py
-      - src/steerfuse/data/perturb.py
-      - src/steerfuse/data/plan.py
-      - src/steerfuse/data/source.py
-      - src/steerfuse/data/splits.py
-      - src/steerfuse/data/storage.py
-      - src/steerfuse/data/targets.py
-      - src/steerfuse/data/topics.py
+      - src/steerfuse/config
+      - src/steerfuse/data
       - src/steerfuse/errors.py
       - src/steerfuse/preprocess
       - src/steerfuse/progress.py
@@ -114,48 +65,13 @@ stages:
       - src/steerfuse/commands/__init__.py
       - src/steerfuse/commands/_common.py
       - src/steerfuse/commands/train.py
-      - src/steerfuse/config/__init__.py
-      - src/steerfuse/config/common.py
-      - src/steerfuse/config/drive.py
-      - src/steerfuse/config/extract.py
-      - src/steerfuse/config/loader.py
-      - src/steerfuse/config/model.py
-      - src/steerfuse/config/movie.py
-      - src/steerfuse/config/node.py
-      - src/steerfuse/config/overlay.py
-      - src/steerfuse/config/report.py
-      - src/steerfuse/config/robustness.py
-      - src/steerfuse/config/runtime.py
-      - src/steerfuse/config/sim.py
-      - src/steerfuse/config/study.py
-      - src/steerfuse/config/train.py
-      - src/steerfuse/data/__init__.py
-      - src/steerfuse/data/dataset.py
-      - src/steerfuse/data/perturb.py
-      - src/steerfuse/data/splits.py
-      - src/steerfuse/data/storage.py
+      - src/steerfuse/config
+      - src/steerfuse/data
       - src/steerfuse/errors.py
       - src/steerfuse/models
-      - src/steerfuse/preprocess/__init__.py
-      - src/steerfuse/preprocess/contract.py
-      - src/steerfuse/preprocess/depth.py
-      - src/steerfuse/preprocess/events.py
-      - src/steerfuse/preprocess/geometry.py
-      - src/steerfuse/preprocess/normalise.py
-      - src/steerfuse/tracking/__init__.py
-      - src/steerfuse/tracking/runs.py
-      - src/steerfuse/training/__init__.py
-      - src/steerfuse/training/augment.py
-      - src/steerfuse/training/batchnorm.py
-      - src/steerfuse/training/checkpoint.py
-      - src/steerfuse/training/compute.py
-      - src/steerfuse/training/data.py
-      - src/steerfuse/training/fit.py
-      - src/steerfuse/training/losses.py
-      - src/steerfuse/training/metrics.py
-      - src/steerfuse/training/module.py
-      - src/steerfuse/training/progress.py
-      - src/steerfuse/training/state.py
+      - src/steerfuse/preprocess
+      - src/steerfuse/tracking
+      - src/steerfuse/training
     params:
       - model
       - train.epochs
@@ -188,72 +104,20 @@ stages:
       # source: python -m steerfuse.devtools.dvc_deps --write
       - src/steerfuse/__init__.py
       - src/steerfuse/atomic.py
-      - src/steerfuse/bags/__init__.py
-      - src/steerfuse/bags/event_packet.py
-      - src/steerfuse/bags/events.py
-      - src/steerfuse/bags/integrity.py
-      - src/steerfuse/bags/reader.py
-      - src/steerfuse/bags/ros1_linear.py
-      - src/steerfuse/bags/storage_check.py
-      - src/steerfuse/bags/types.py
+      - src/steerfuse/bags
       - src/steerfuse/commands/__init__.py
       - src/steerfuse/commands/_common.py
       - src/steerfuse/commands/evaluate.py
-      - src/steerfuse/config/__init__.py
-      - src/steerfuse/config/common.py
-      - src/steerfuse/config/drive.py
-      - src/steerfuse/config/extract.py
-      - src/steerfuse/config/loader.py
-      - src/steerfuse/config/model.py
-      - src/steerfuse/config/movie.py
-      - src/steerfuse/config/node.py
-      - src/steerfuse/config/overlay.py
-      - src/steerfuse/config/report.py
-      - src/steerfuse/config/robustness.py
-      - src/steerfuse/config/runtime.py
-      - src/steerfuse/config/sim.py
-      - src/steerfuse/config/study.py
-      - src/steerfuse/config/train.py
-      - src/steerfuse/data/__init__.py
-      - src/steerfuse/data/cleansing.py
-      - src/steerfuse/data/dataset.py
-      - src/steerfuse/data/perturb.py
-      - src/steerfuse/data/plan.py
-      - src/steerfuse/data/source.py
-      - src/steerfuse/data/splits.py
-      - src/steerfuse/data/storage.py
-      - src/steerfuse/data/targets.py
-      - src/steerfuse/data/topics.py
+      - src/steerfuse/config
+      - src/steerfuse/data
       - src/steerfuse/errors.py
       - src/steerfuse/models
       - src/steerfuse/plotting.py
       - src/steerfuse/preprocess
       - src/steerfuse/progress.py
-      - src/steerfuse/runtime/__init__.py
-      - src/steerfuse/runtime/accuracy.py
-      - src/steerfuse/runtime/branches.py
-      - src/steerfuse/runtime/metadata.py
-      - src/steerfuse/runtime/movie.py
-      - src/steerfuse/runtime/replay.py
-      - src/steerfuse/runtime/runner.py
-      - src/steerfuse/runtime/session.py
-      - src/steerfuse/runtime/stream.py
-      - src/steerfuse/tracking/__init__.py
-      - src/steerfuse/tracking/runs.py
-      - src/steerfuse/training/__init__.py
-      - src/steerfuse/training/augment.py
-      - src/steerfuse/training/batchnorm.py
-      - src/steerfuse/training/checkpoint.py
-      - src/steerfuse/training/clip.py
-      - src/steerfuse/training/compute.py
-      - src/steerfuse/training/data.py
-      - src/steerfuse/training/evaluate.py
-      - src/steerfuse/training/losses.py
-      - src/steerfuse/training/metrics.py
-      - src/steerfuse/training/module.py
-      - src/steerfuse/training/plots.py
-      - src/steerfuse/training/progress.py
-      - src/steerfuse/training/state.py
+      - src/steerfuse/runtime
+      - src/steerfuse/tracking
+      - src/steerfuse/training
       # the first seed's run also writes plots/NAME/test_clip.mp4 (logged to MLflow): the
       # exported model (exports/ROW.onnx, the first seed's) on the first test bag
       - ${export.out_dir}/${item.variant}.onnx
@@ -287,81 +151,21 @@ stages:
         # source: python -m steerfuse.devtools.dvc_deps --write
         - src/steerfuse/__init__.py
         - src/steerfuse/atomic.py
-        - src/steerfuse/bags/__init__.py
-        - src/steerfuse/bags/event_packet.py
-        - src/steerfuse/bags/events.py
-        - src/steerfuse/bags/integrity.py
-        - src/steerfuse/bags/reader.py
-        - src/steerfuse/bags/ros1_linear.py
-        - src/steerfuse/bags/storage_check.py
-        - src/steerfuse/bags/types.py
+        - src/steerfuse/bags
         - src/steerfuse/commands/__init__.py
         - src/steerfuse/commands/_common.py
         - src/steerfuse/commands/export.py
-        - src/steerfuse/config/__init__.py
-        - src/steerfuse/config/common.py
-        - src/steerfuse/config/drive.py
-        - src/steerfuse/config/extract.py
-        - src/steerfuse/config/loader.py
-        - src/steerfuse/config/model.py
-        - src/steerfuse/config/movie.py
-        - src/steerfuse/config/node.py
-        - src/steerfuse/config/overlay.py
-        - src/steerfuse/config/report.py
-        - src/steerfuse/config/robustness.py
-        - src/steerfuse/config/runtime.py
-        - src/steerfuse/config/sim.py
-        - src/steerfuse/config/study.py
-        - src/steerfuse/config/train.py
-        - src/steerfuse/data/__init__.py
-        - src/steerfuse/data/cleansing.py
-        - src/steerfuse/data/dataset.py
-        - src/steerfuse/data/perturb.py
-        - src/steerfuse/data/plan.py
-        - src/steerfuse/data/source.py
-        - src/steerfuse/data/splits.py
-        - src/steerfuse/data/storage.py
-        - src/steerfuse/data/targets.py
-        - src/steerfuse/data/topics.py
+        - src/steerfuse/config
+        - src/steerfuse/data
         - src/steerfuse/errors.py
-        - src/steerfuse/export/__init__.py
-        - src/steerfuse/export/branch_merge.py
-        - src/steerfuse/export/centre_taps.py
-        - src/steerfuse/export/metadata.py
-        - src/steerfuse/export/onnx_file.py
-        - src/steerfuse/export/parity.py
-        - src/steerfuse/export/quantize.py
-        - src/steerfuse/export/variant.py
+        - src/steerfuse/export
         - src/steerfuse/models
         - src/steerfuse/plotting.py
         - src/steerfuse/preprocess
         - src/steerfuse/progress.py
-        - src/steerfuse/runtime/__init__.py
-        - src/steerfuse/runtime/accuracy.py
-        - src/steerfuse/runtime/branches.py
-        - src/steerfuse/runtime/metadata.py
-        - src/steerfuse/runtime/movie.py
-        - src/steerfuse/runtime/replay.py
-        - src/steerfuse/runtime/runner.py
-        - src/steerfuse/runtime/session.py
-        - src/steerfuse/runtime/stream.py
-        - src/steerfuse/tracking/__init__.py
-        - src/steerfuse/tracking/models.py
-        - src/steerfuse/tracking/runs.py
-        - src/steerfuse/training/__init__.py
-        - src/steerfuse/training/augment.py
-        - src/steerfuse/training/batchnorm.py
-        - src/steerfuse/training/checkpoint.py
-        - src/steerfuse/training/clip.py
-        - src/steerfuse/training/compute.py
-        - src/steerfuse/training/data.py
-        - src/steerfuse/training/evaluate.py
-        - src/steerfuse/training/losses.py
-        - src/steerfuse/training/metrics.py
-        - src/steerfuse/training/module.py
-        - src/steerfuse/training/plots.py
-        - src/steerfuse/training/progress.py
-        - src/steerfuse/training/state.py
+        - src/steerfuse/runtime
+        - src/steerfuse/tracking
+        - src/steerfuse/training
       params:
         - export
         - tracking
@@ -385,49 +189,15 @@ stages:
         - src/steerfuse/commands/__init__.py
         - src/steerfuse/commands/_common.py
         - src/steerfuse/commands/bench_runtime.py
-        - src/steerfuse/config/__init__.py
-        - src/steerfuse/config/common.py
-        - src/steerfuse/config/drive.py
-        - src/steerfuse/config/extract.py
-        - src/steerfuse/config/loader.py
-        - src/steerfuse/config/model.py
-        - src/steerfuse/config/movie.py
-        - src/steerfuse/config/node.py
-        - src/steerfuse/config/overlay.py
-        - src/steerfuse/config/report.py
-        - src/steerfuse/config/robustness.py
-        - src/steerfuse/config/runtime.py
-        - src/steerfuse/config/sim.py
-        - src/steerfuse/config/study.py
-        - src/steerfuse/config/train.py
+        - src/steerfuse/config
         - src/steerfuse/errors.py
-        - src/steerfuse/export/__init__.py
-        - src/steerfuse/export/torch_bench.py
+        - src/steerfuse/export
         - src/steerfuse/models
-        - src/steerfuse/preprocess/__init__.py
-        - src/steerfuse/preprocess/contract.py
-        - src/steerfuse/preprocess/depth.py
-        - src/steerfuse/preprocess/events.py
-        - src/steerfuse/preprocess/normalise.py
+        - src/steerfuse/preprocess
         - src/steerfuse/progress.py
-        - src/steerfuse/runtime/__init__.py
-        - src/steerfuse/runtime/bench.py
-        - src/steerfuse/runtime/branches.py
-        - src/steerfuse/runtime/metadata.py
-        - src/steerfuse/runtime/overlap.py
-        - src/steerfuse/runtime/runner.py
-        - src/steerfuse/runtime/session.py
-        - src/steerfuse/tracking/__init__.py
-        - src/steerfuse/tracking/bench.py
-        - src/steerfuse/tracking/runs.py
-        - src/steerfuse/training/__init__.py
-        - src/steerfuse/training/augment.py
-        - src/steerfuse/training/batchnorm.py
-        - src/steerfuse/training/checkpoint.py
-        - src/steerfuse/training/losses.py
-        - src/steerfuse/training/metrics.py
-        - src/steerfuse/training/module.py
-        - src/steerfuse/training/state.py
+        - src/steerfuse/runtime
+        - src/steerfuse/tracking
+        - src/steerfuse/training
       params:
         - runtime
       metrics:
@@ -445,68 +215,20 @@ stages:
       # source: python -m steerfuse.devtools.dvc_deps --write
       - src/steerfuse/__init__.py
       - src/steerfuse/atomic.py
-      - src/steerfuse/bags/__init__.py
-      - src/steerfuse/bags/event_packet.py
-      - src/steerfuse/bags/events.py
-      - src/steerfuse/bags/integrity.py
-      - src/steerfuse/bags/reader.py
-      - src/steerfuse/bags/ros1_linear.py
-      - src/steerfuse/bags/storage_check.py
-      - src/steerfuse/bags/types.py
+      - src/steerfuse/bags
       - src/steerfuse/closedloop
       - src/steerfuse/commands/__init__.py
       - src/steerfuse/commands/_common.py
       - src/steerfuse/commands/report.py
-      - src/steerfuse/config/__init__.py
-      - src/steerfuse/config/common.py
-      - src/steerfuse/config/drive.py
-      - src/steerfuse/config/extract.py
-      - src/steerfuse/config/loader.py
-      - src/steerfuse/config/model.py
-      - src/steerfuse/config/movie.py
-      - src/steerfuse/config/node.py
-      - src/steerfuse/config/overlay.py
-      - src/steerfuse/config/report.py
-      - src/steerfuse/config/robustness.py
-      - src/steerfuse/config/runtime.py
-      - src/steerfuse/config/sim.py
-      - src/steerfuse/config/study.py
-      - src/steerfuse/config/train.py
-      - src/steerfuse/data/__init__.py
-      - src/steerfuse/data/cleansing.py
-      - src/steerfuse/data/dataset.py
-      - src/steerfuse/data/perturb.py
-      - src/steerfuse/data/plan.py
-      - src/steerfuse/data/source.py
-      - src/steerfuse/data/splits.py
-      - src/steerfuse/data/storage.py
-      - src/steerfuse/data/targets.py
-      - src/steerfuse/data/topics.py
+      - src/steerfuse/config
+      - src/steerfuse/data
       - src/steerfuse/errors.py
       - src/steerfuse/plotting.py
       - src/steerfuse/preprocess
       - src/steerfuse/reports
-      - src/steerfuse/runtime/__init__.py
-      - src/steerfuse/runtime/accuracy.py
-      - src/steerfuse/runtime/branches.py
-      - src/steerfuse/runtime/metadata.py
-      - src/steerfuse/runtime/replay.py
-      - src/steerfuse/runtime/runner.py
-      - src/steerfuse/runtime/session.py
-      - src/steerfuse/runtime/stream.py
-      - src/steerfuse/sim/__init__.py
-      - src/steerfuse/sim/camera.py
-      - src/steerfuse/sim/controller.py
-      - src/steerfuse/sim/events.py
-      - src/steerfuse/sim/lidar.py
-      - src/steerfuse/sim/raycast.py
-      - src/steerfuse/sim/rig.py
-      - src/steerfuse/sim/simulator.py
-      - src/steerfuse/sim/textures.py
-      - src/steerfuse/sim/track.py
-      - src/steerfuse/sim/vehicle.py
-      - src/steerfuse/tracking/__init__.py
-      - src/steerfuse/tracking/runs.py
+      - src/steerfuse/runtime
+      - src/steerfuse/sim
+      - src/steerfuse/tracking
     params:
       - train.variants
       - train.seeds

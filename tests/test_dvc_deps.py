@@ -14,6 +14,7 @@ from steerfuse.devtools.dvc_deps import (
     MARKER,
     Stage,
     command_module,
+    compact,
     dvc_files,
     reachable,
     render,
@@ -137,3 +138,25 @@ def test_a_stage_missing_a_reached_file_is_named():
     missing = uncovered(trimmed, ROOT)
     assert "src/steerfuse/export/variant.py" in missing
     assert all(m.startswith("src/steerfuse/export/") for m in missing)
+
+
+def test_reached_modules_are_written_as_their_subpackage_folder(tmp_path: Path):
+    """A few folder deps a stage, not one per file: DVC re-parses dvc.lock after every stage."""
+    pkg = tmp_path / "src" / "steerfuse"
+    files = {
+        pkg / "__init__.py",
+        pkg / "errors.py",
+        pkg / "commands" / "__init__.py",
+        pkg / "commands" / "train.py",
+        pkg / "training" / "fit.py",
+        pkg / "models" / "fusion" / "ours.py",
+        pkg / "models" / "backbones.py",
+    }
+    assert compact(files, tmp_path) == [
+        "src/steerfuse/__init__.py",
+        "src/steerfuse/commands/__init__.py",
+        "src/steerfuse/commands/train.py",
+        "src/steerfuse/errors.py",
+        "src/steerfuse/models",
+        "src/steerfuse/training",
+    ]

@@ -14,8 +14,14 @@ the marker comment `MARKER`, written by
     python -m steerfuse.devtools.dvc_deps --write
 
 and `tests/test_dvc_deps.py` fails, naming the stage and the file, when a stage's deps do
-not cover what its command reaches or a block is not what this module writes. A package of
-which every module is reached is written as its folder.
+not cover what its command reaches or a block is not what this module writes.
+
+A reached module is written as its subpackage's folder (`src/steerfuse/training`), not file by
+file; only the command modules (`src/steerfuse/commands/*.py`) and the top-level modules stay
+single files. Coarser deps re-run a stage after an edit of a module in a package it uses but
+does not import, never the other way round. They keep `dvc.lock` small: DVC re-parses and
+rewrites the lock file with pure-Python YAML after every stage, and the per-file deps (15,000
+lock lines for the main pipeline) cost 5-8 s a stage, about 4 minutes of a default `dvc repro`.
 """
 
 from __future__ import annotations
@@ -133,22 +139,15 @@ def command_module(cmd: str) -> str | None:
 
 
 def compact(files: set[Path], root: Path) -> list[str]:
-    """`files` as deps: a folder where every .py file under it is in `files`."""
+    """`files` as deps: each file's subpackage folder; commands and top-level modules as files."""
     src_pkg = root / "src" / PACKAGE
-    chosen: list[Path] = []
-
-    def visit(folder: Path) -> None:
-        every = {p for p in folder.rglob("*.py") if "__pycache__" not in p.parts}
-        if folder != src_pkg and every and every <= files:
-            chosen.append(folder)
-            return
-        for p in sorted(folder.iterdir()):
-            if p.is_dir() and p.name != "__pycache__":
-                visit(p)
-            elif p in files:
-                chosen.append(p)
-
-    visit(src_pkg)
+    chosen: set[Path] = set()
+    for path in files:
+        parts = path.relative_to(src_pkg).parts
+        if len(parts) == 1 or parts[0] == "commands":
+            chosen.add(path)
+        else:
+            chosen.add(src_pkg / parts[0])
     return sorted(p.relative_to(root).as_posix() for p in chosen)
 
 
