@@ -39,6 +39,7 @@ train:
 study:
   kind: components
   title: "Table III: components (backbone, KL term, fusion block)"
+  reference: effnet_kl_fusion   # each run's test RMSE against the paper's full model's (paired bootstrap, `report:`)
   runs:
     resnet:
       variant: concat

@@ -74,6 +74,7 @@ stages:
     cmd: steerfuse report --params pipelines/ablation-latent/params.yaml
     deps:
       - ${paths.metrics}
+      - ${paths.plots}    # test_predictions.csv per run and seed: the paired bootstrap
       # source: python -m steerfuse.devtools.dvc_deps --write
       - src/steerfuse/__init__.py
       - src/steerfuse/atomic.py
@@ -95,6 +96,8 @@ stages:
       - pipelines/ablation-latent/params.yaml:
           - study
           - train.seeds
+      - params.yaml:  # the bootstrap's resamples, seed and confidence
+          - report
     outs:
       - ${paths.reports}/ablation-latent.md:
           cache: false

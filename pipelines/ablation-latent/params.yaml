@@ -41,6 +41,7 @@ train:
 study:
   kind: latent
   title: "Table II: latent rank r of the fusion block (ours)"
+  reference: r16   # each run's test RMSE against the paper's rank's (paired bootstrap, `report:`)
   runs:
     r2: {variant: ours, label: "r = 2", set: {model.latent_rank: 2}}
     r4: {variant: ours, label: "r = 4", set: {model.latent_rank: 4}}

@@ -21,6 +21,7 @@ STUDY = """
 study:
   kind: latent
   title: latent test
+  reference: r16
   runs:
     r2: {variant: ours, label: "r = 2", set: {model.latent_rank: 2}}
     r16: {variant: ours, label: "r = 16", set: {model.latent_rank: 16}}
@@ -96,7 +97,17 @@ def test_latent_report_beside_the_paper(latent) -> None:
     assert len(rows) == 2
     metrics = json.loads((root / "metrics" / "r2.json").read_text())
     assert f"{metrics['test']['rmse']:.3f}" in rows[0]
-    assert rows[0].endswith("| 1.949 |") and rows[1].endswith("| 1.282 |")  # Table II
+    assert "| 1.949 |" in rows[0] and "| 1.282 |" in rows[1]  # Table II
+    # each run against the reference run on the same test pairs (paired bootstrap)
+    assert rows[1].endswith("| reference |")
+    r16 = json.loads((root / "metrics" / "r16.json").read_text())
+    diff = metrics["test"]["rmse"] - r16["test"]["rmse"]
+    cell = rows[0].rsplit("|", 2)[1].strip()
+    assert abs(float(cell.split()[0]) - diff) < 2e-3  # the CSV's predictions, rounded
+    low, high = (float(v) for v in cell.split("[")[1].split("]")[0].split(","))
+    assert low - 2e-3 <= diff <= high + 2e-3
+    assert "paired bootstrap 95% interval (2000 resamples" in md
+    assert "than r16: r2" in md or "from r16: r2" in md
     csv_text = (root / "reports" / "ablation-latent.csv").read_text().splitlines()
     assert csv_text[0].startswith("run,label,variant") and len(csv_text) == 3
     assert (root / "reports" / "ablation-latent.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -181,6 +192,7 @@ def test_bad_run_selection_is_one_clear_error(mini, tmp_path, capsys, argv, mess
         ("{kind: latent, runs: {a: {variant: ours, set: {paths.models: x}}}}", "dotted key in"),
         ("{kind: latent, runs: {'a b': {variant: ours}}}", "run name 'a b'"),
         ("{kind: latent}", "a latent study needs runs"),
+        ("{kind: latent, reference: r9, runs: {a: {variant: ours}}}", "reference 'r9' is not"),
         ("{kind: robustness}", "a robustness study needs variants"),
         ("{kind: sideways}", "must be one of"),
     ],

@@ -63,8 +63,13 @@ class StudyParams:
     variants: tuple[str, ...] = ()
     # kind deploy: resolution name -> its parameter file (relative to the repository root)
     resolutions: dict[str, str] = field(default_factory=dict)
+    # training studies: the run each other run's test RMSE is compared with (paired bootstrap)
+    reference: str | None = None
 
     def __post_init__(self) -> None:
+        if self.reference is not None and self.reference not in self.runs:
+            known = ", ".join(self.runs) or "none"
+            raise ValueError(f"reference {self.reference!r} is not one of the runs ({known})")
         for name in self.runs:
             if not _RUN_NAME.match(name):
                 raise ValueError(f"run name {name!r}: letters, digits, '.', '_', '-' only")

@@ -20,7 +20,13 @@ from steerfuse.config.train import run_name
 from steerfuse.plotting import pyplot
 from steerfuse.reports.paper import COMPONENT_ABLATION_RMSE, LATENT_RANK_RMSE
 from steerfuse.reports.stats import mean_std
-from steerfuse.reports.table1 import LABELS, fmt_num, read_json
+from steerfuse.reports.table1 import (
+    LABELS,
+    compare_to_reference,
+    fmt_num,
+    read_json,
+    seed_errors,
+)
 
 ABLATION_COLUMNS = (
     "run",
@@ -36,6 +42,10 @@ ABLATION_COLUMNS = (
     "seeds",
     "rmse_std",
     "paper_rmse",
+    "rmse_diff_to_reference",
+    "rmse_diff_ci_low",
+    "rmse_diff_ci_high",
+    "significant",
 )
 
 
@@ -68,15 +78,21 @@ def paper_ablation_rmse(params: Params, run: str) -> float | None:
 
 
 def ablation_rows(params: Params, root: str | Path = ".") -> list[dict[str, Any]]:
-    metrics_dir = Path(root) / params.paths.metrics
+    """One dict per study run (mean over its seeds), compared with `study.reference` if set."""
+    metrics_dir, plots_dir = Path(root) / params.paths.metrics, Path(root) / params.paths.plots
     rows = []
     for run, spec in params.study.runs.items():
         # every seed's evaluation (RUN@sSEED.json), else a run evaluated without --seed
-        found = [read_json(metrics_dir / f"{run_name(run, s)}.json") for s in params.train.seeds]
-        found = [m for m in found if m is not None] or [
-            m for m in [read_json(metrics_dir / f"{run}.json")] if m is not None
+        named = [
+            (run_name(run, s), read_json(metrics_dir / f"{run_name(run, s)}.json"))
+            for s in params.train.seeds
         ]
+        named = [(n, m) for n, m in named if m is not None] or [
+            (run, m) for m in [read_json(metrics_dir / f"{run}.json")] if m is not None
+        ]
+        found = [m for _, m in named]
         m = found[0] if found else {}
+        errors, truth = seed_errors(plots_dir, [n for n, _ in named])
 
         def _agg(split: str, key: str, found=found) -> tuple[Any, Any]:
             mean, std, _ = mean_std([(f.get(split) or {}).get(key) for f in found])
@@ -101,8 +117,12 @@ def ablation_rows(params: Params, root: str | Path = ".") -> list[dict[str, Any]
                 "_epochs": m.get("epochs"),
                 "_input": m.get("input"),
                 "_pairs": m.get("pairs"),
+                "_errors": errors,
+                "_truth": truth,
             }
         )
+    ref = next((r for r in rows if r["run"] == params.study.reference), None)
+    compare_to_reference(params, rows, ref)
     return rows
 
 
@@ -121,16 +141,55 @@ def _setting_line(rows: list[dict[str, Any]]) -> str:
     )
 
 
+def _diff_cell(r: dict[str, Any]) -> str:
+    iv = r.get("_interval")
+    if iv is None:
+        return "-"
+    return f"{iv.difference:+.3f} [{iv.low:+.3f}, {iv.high:+.3f}]{' *' if iv.significant else ''}"
+
+
+def _study_significance(params: Params, rows: list[dict[str, Any]]) -> list[str]:
+    ref = params.study.reference
+    compared = [r for r in rows if r.get("_interval") is not None]
+    if not compared:
+        return (
+            []
+            if ref is None
+            else [
+                f"No paired comparison with {ref}: not every seed of both "
+                "runs has test predictions.",
+                "",
+            ]
+        )
+    iv = compared[0]["_interval"]
+    better = [r["run"] for r in compared if r["_interval"].significant and r["_interval"].high < 0]
+    worse = [r["run"] for r in compared if r["_interval"].significant and r["_interval"].low > 0]
+    unsure = [r["run"] for r in compared if not r["_interval"].significant]
+    return [
+        f"ΔRMSE: test RMSE minus {ref}'s on the same test pairs (mean over seeds), paired "
+        f"bootstrap {iv.confidence:.0%} interval ({iv.resamples} resamples, numpy seed "
+        f"{params.report.bootstrap_seed}; `report:` in params.yaml); * = the interval excludes 0. "
+        "It resamples the test pairs of the seeds run, not the seeds: where a run's ± std over "
+        "seeds is as large as its ΔRMSE, more seeds may reorder it.",
+        "",
+        f"- significantly worse than {ref}: {', '.join(worse) or 'none'}",
+        f"- significantly better than {ref}: {', '.join(better) or 'none'}",
+        f"- not distinguishable from {ref}: {', '.join(unsure) or 'none'}",
+        "",
+    ]
+
+
 def ablation_markdown(params: Params, rows: list[dict[str, Any]]) -> str:
     title = params.study.title or params.study.name
+    ref = params.study.reference
     lines = [
         f"# {title}",
         "",
         _setting_line(rows),
         "",
         "| Run | Configuration | Row | Settings | Params | GFLOPs (trained input) | Val RMSE "
-        "| RMSE | MAE | EVA | Seeds | Paper RMSE |",
-        "|" + "---|" * 12,
+        f"| RMSE | MAE | EVA | Seeds | Paper RMSE | ΔRMSE vs {ref or 'reference'} [95 % CI] |",
+        "|" + "---|" * 13,
     ]
     for r in rows:
         cells = [
@@ -147,6 +206,7 @@ def ablation_markdown(params: Params, rows: list[dict[str, Any]]) -> str:
             fmt_num(r["eva"], ".3f"),
             fmt_num(r.get("seeds"), "d"),
             fmt_num(r["paper_rmse"], ".3f"),
+            "reference" if r["run"] == ref else _diff_cell(r),
         ]
         lines.append("| " + " | ".join(cells) + " |")
     lines += [
@@ -154,6 +214,7 @@ def ablation_markdown(params: Params, rows: list[dict[str, Any]]) -> str:
         "RMSE and MAE in degrees of steering on the test bags; EVA = explained variance; "
         "mean (RMSE: ± standard deviation) over the seeds run (`train.seeds`).",
         "",
+        *_study_significance(params, rows),
     ]
     return "\n".join(lines)
 

@@ -111,6 +111,14 @@ def _runs(params: Params, variant: str, metrics_dir: Path) -> list[tuple[str, di
     return found
 
 
+def seed_errors(plots_dir: Path, names: list[str]) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """(seeds x pairs errors, truth) of the evaluated runs `names`; (None, None) unless all are."""
+    errors = [test_errors(plots_dir, name) for name in names]
+    if not errors or any(e is None for e in errors):
+        return None, None
+    return np.stack([e[0] for e in errors]), errors[0][1]
+
+
 def _row(params: Params, variant: str, root: Path) -> dict[str, Any]:
     metrics_dir, plots_dir = root / params.paths.metrics, root / params.paths.plots
     runs = _runs(params, variant, metrics_dir)
@@ -150,11 +158,7 @@ def _row(params: Params, variant: str, root: Path) -> dict[str, Any]:
             default=None,
         ),
     }
-    errors = [test_errors(plots_dir, name) for name, _ in runs]
-    row["_errors"] = (
-        np.stack([e[0] for e in errors]) if errors and all(e is not None for e in errors) else None
-    )
-    row["_truth"] = errors[0][1] if errors and errors[0] is not None else None
+    row["_errors"], row["_truth"] = seed_errors(plots_dir, [name for name, _ in runs])
     return row
 
 
@@ -192,9 +196,16 @@ def _mean_row(rows: list[dict[str, Any]]) -> dict[str, Any] | None:
 
 
 def _compare(params: Params, rows: list[dict[str, Any]]) -> None:
-    """Each row's paired bootstrap interval of its RMSE difference to the reference row."""
+    ref = next((r for r in rows if r["variant"] == params.report.reference), None)
+    compare_to_reference(params, rows, ref)
+
+
+def compare_to_reference(
+    params: Params, rows: list[dict[str, Any]], ref: dict[str, Any] | None
+) -> None:
+    """Each row's paired bootstrap interval of its RMSE difference to `ref` (`_errors`: seeds x
+    pairs, `_truth`), under `report:`'s resamples, seed and confidence."""
     cfg = params.report
-    ref = next((r for r in rows if r["variant"] == cfg.reference), None)
     for r in rows:
         r["_interval"] = None
         r["rmse_diff_to_reference"] = r["rmse_diff_ci_low"] = r["rmse_diff_ci_high"] = None
