@@ -342,7 +342,13 @@ train:
     threads: 0                # torch intra-op threads (0 = torch's default)
     flush_denormal: true      # CPU: subnormal floats as zero (slow, and meaningless here)
   rows:                       # per-row exceptions: NAME: {lr, weight_decay, gradient_clip_val,
-                              # why}; listed in Table I's notes
+                              # epochs, why}; listed in Table I's notes
+    ramnet:
+      epochs: 1
+      why: >-
+        the 25-minute CPU budget: RAMNet trains at ~3.7 s a step on 2 cores (5x ours), and its
+        best validation epoch of two was the first (val RMSE 2.75 deg, then 3.67), so the
+        second epoch cost 75 s and changed nothing
     ours:
       lr: 3.0e-4
       why: >-

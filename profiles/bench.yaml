@@ -50,6 +50,8 @@ train:
   epochs: 4
   batch_size: 16
   max_train_pairs: 1400
+  rows:
+    ramnet: {epochs: null, why: ""}   # params.yaml's one epoch is for the 25-minute default
   progress: lines
 
 tracking:

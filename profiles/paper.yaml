@@ -39,6 +39,7 @@ train:
     efnet: {lr: null, why: ""}
     safusion: {lr: null, why: ""}
     renet: {lr: null, why: ""}
+    ramnet: {epochs: null, why: ""}
   normalisation:
     stats_pairs: 1024
   compute:

@@ -18,7 +18,7 @@ SEEDS = """
 train:
   seeds: [1, 2]
   rows:
-    lidar: {lr: 0.0005, gradient_clip_val: 2.0, why: "test: a row with its own settings"}
+    lidar: {lr: 0.0005, gradient_clip_val: 2.0, epochs: 1, why: "test: a row with its own settings"}
 report: {reference: lidar, bootstrap_resamples: 400}
 """
 
@@ -51,6 +51,7 @@ def test_each_seed_is_its_own_run_with_the_rows_settings(seeded) -> None:
         summaries[seed] = json.loads((root / "models" / name / "train.json").read_text())
         metrics = json.loads((root / "metrics" / f"{name}.json").read_text())
         assert summaries[seed]["name"] == name and metrics["seed"] == seed
+        assert len(summaries[seed]["history"]) == 1  # the row's own epochs (the recipe: 2)
     # different seeds: different runs (initialisation, shuffling, flips)
     assert summaries[1]["history"][0]["train/loss"] != summaries[2]["history"][0]["train/loss"]
     client = MlflowClient(tracking_uri=f"sqlite:///{root / 'mlflow.db'}")
@@ -63,6 +64,7 @@ def test_each_seed_is_its_own_run_with_the_rows_settings(seeded) -> None:
     for run in runs:  # the row's own lr and clipping are what it trained (and logged) with
         assert run.data.params["train.optimiser.lr"] == "0.0005"
         assert run.data.params["train.gradient_clip_val"] == "2.0"
+        assert run.data.params["train.epochs"] == "1"
 
 
 def test_report_aggregates_seeds_and_shows_the_mean_predictor(seeded, mini) -> None:
@@ -95,7 +97,9 @@ def test_report_aggregates_seeds_and_shows_the_mean_predictor(seeded, mini) -> N
     assert f"{np.mean(rmse):.3f} ± {np.std(rmse, ddof=1):.3f}" in line
     assert "paired bootstrap 95% interval (400 resamples" in md
     assert "| Predict the training mean |" in md
-    assert "- LiDAR only: optimiser.lr = 0.0005, gradient_clip_val = 2 (test: a row" in md
+    assert (
+        "- LiDAR only: optimiser.lr = 0.0005, gradient_clip_val = 2, epochs = 1 (test: a row" in md
+    )
 
 
 def test_bad_seed_and_row_settings_are_refused(tmp_path) -> None:
@@ -105,6 +109,7 @@ def test_bad_seed_and_row_settings_are_refused(tmp_path) -> None:
         ("train: {seeds: [1, 1]}", "seeds"),
         ("train: {rows: {nonet: {lr: 0.1}}}", "nonet"),
         ("train: {rows: {renet: {lr: -1.0}}}", "lr"),
+        ("train: {rows: {ramnet: {epochs: 0}}}", "epochs"),
         ("train: {gradient_clip_val: -1.0}", "gradient_clip_val"),
         ("report: {confidence: 1.5}", "confidence"),
     ):

@@ -47,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
     for r in res["rows"]:
         p = r["projection"]
         tail = (
-            f"  epoch {p['epoch_s']:.1f} s x {params.train.epochs}, evaluate {p['evaluate_s']:.1f} s"
+            f"  epoch {p['epoch_s']:.1f} s x {params.train.for_row(r['variant']).epochs}, evaluate {p['evaluate_s']:.1f} s"
             if p
             else ""
         )

@@ -97,9 +97,12 @@ class RowSettings:
     lr: float | None = None
     weight_decay: float | None = None
     gradient_clip_val: float | None = None
+    epochs: int | None = None
     why: str = ""
 
     def __post_init__(self) -> None:
+        if self.epochs is not None and self.epochs < 1:
+            raise ValueError("epochs must be at least 1")
         if self.lr is not None and self.lr <= 0:
             raise ValueError("lr must be positive")
         if self.weight_decay is not None and self.weight_decay < 0:
@@ -113,6 +116,7 @@ class RowSettings:
             "optimiser.lr": self.lr,
             "optimiser.weight_decay": self.weight_decay,
             "gradient_clip_val": self.gradient_clip_val,
+            "epochs": self.epochs,
         }
         return {k: v for k, v in out.items() if v is not None}
 
@@ -131,7 +135,7 @@ class TrainParams:
     seed: int = 0
     # Lightning's gradient clipping (global L2 norm) on every row; 0 = off
     gradient_clip_val: float = 0.0
-    # per-row exceptions to the recipe (lr, weight decay, clipping), reported in Table I
+    # per-row exceptions to the recipe (lr, weight decay, clipping, epochs), reported in Table I
     rows: dict[str, RowSettings] = field(default_factory=dict)
     kl_weight: float = 0.25
     flip_p: float = 0.3
@@ -192,7 +196,8 @@ class TrainParams:
             ),
         )
         clip = self.gradient_clip_val if row.gradient_clip_val is None else row.gradient_clip_val
-        return replace(self, optimiser=opt, gradient_clip_val=clip)
+        epochs = self.epochs if row.epochs is None else row.epochs
+        return replace(self, optimiser=opt, gradient_clip_val=clip, epochs=epochs)
 
 
 def run_name(variant: str, seed: int) -> str:

@@ -93,7 +93,7 @@ def project(
     time; None without the split sizes. Process start-up is not included."""
     if not pairs:
         return None
-    cfg = params.train
+    cfg = params.train.for_row(timing.variant)  # a row's own epochs (train.rows)
     train = pairs["train"] if not cfg.max_train_pairs else min(pairs["train"], cfg.max_train_pairs)
     steps = max(train // cfg.batch_size, 1)
     eval_s = timing.eval_ms_per_pair / 1000
