@@ -346,9 +346,9 @@ train:
     ramnet:
       epochs: 1
       why: >-
-        the 25-minute CPU budget: RAMNet trains at ~3.7 s a step on 2 cores (5x ours), and its
+        the 25-minute CPU budget: RAMNet trains at ~2.6 s a step on 2 cores (5x ours), and its
         best validation epoch of two was the first (val RMSE 2.75 deg, then 3.67), so the
-        second epoch cost 75 s and changed nothing
+        second epoch (52 s of its 158 s stage) changed nothing: same checkpoint, same test RMSE
     ours:
       lr: 3.0e-4
       why: >-
