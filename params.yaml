@@ -262,6 +262,8 @@ runtime:
   execution: branches         # sequential | parallel (onnxruntime's parallel executor) |
                               # branches (one 1-thread session per encoder branch, at once)
   spinning: true              # idle onnxruntime threads spin-wait (bench runtime --sweep)
+  head_threads: 0             # branches: the head session's threads (0 = all cores, never spinning;
+                              # CMX 51 -> 77 FPS, SAFusion 108 -> 127, ours unchanged: README)
   optimized_dir: null         # folder caching onnxruntime's optimised graph for this CPU
   target_ratio: 1.12          # slower CPU: pass = end to end >= this x plain model alone
   warmup: 5                   # untimed runs before each block of timed runs

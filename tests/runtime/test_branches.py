@@ -120,6 +120,23 @@ def test_branch_sessions_predict_what_the_whole_graph_predicts(tmp_path: Path, t
         np.testing.assert_array_equal(got, want)  # the same nodes, the same arithmetic
 
 
+@pytest.mark.parametrize("head_threads", [1, 0, 2])
+def test_the_head_session_takes_its_own_threads_and_never_spins(tmp_path: Path, head_threads):
+    path = tmp_path / "two.onnx"
+    onnx.save(_model("two"), str(path))
+    config = SessionConfig(execution="branches", head_threads=head_threads)
+    branched = open_session(path, config)
+    head = branched._head.get_session_options()
+    assert head.intra_op_num_threads == head_threads
+    spin = "1" if head_threads == 1 else "0"  # 1: the branches' options, spinning as configured
+    assert head.get_session_config_entry("session.intra_op.allow_spinning") == spin
+    for _, _, branch in branched._branches:
+        assert branch.get_session_options().intra_op_num_threads == 1
+    feed = _feed(3)
+    want = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"]).run(None, feed)
+    np.testing.assert_array_equal(branched.run(None, feed)[0], want[0])
+
+
 @pytest.mark.parametrize("kind", ["merged", "one"])
 def test_graphs_without_a_cut_keep_one_session(tmp_path: Path, kind) -> None:
     path = tmp_path / f"{kind}.onnx"

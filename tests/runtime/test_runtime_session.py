@@ -42,10 +42,10 @@ def test_from_params_reads_the_runtime_section(workspace, tmp_path: Path) -> Non
     pfile = tmp_path / "params.yaml"
     pfile.write_text(
         f"extends: {workspace.params_file}\nruntime:\n  spinning: false\n  execution: parallel\n"
-        f"  inter_threads: 2\n  optimized_dir: {tmp_path / 'opt'}\n"
+        f"  inter_threads: 2\n  optimized_dir: {tmp_path / 'opt'}\n  head_threads: 0\n"
     )
     config = SessionConfig.from_params(load_params(pfile).runtime, threads=1)
-    assert config == SessionConfig(1, 2, "parallel", False, str(tmp_path / "opt"))
+    assert config == SessionConfig(1, 2, "parallel", False, str(tmp_path / "opt"), 0)
 
 
 def test_an_optimised_graph_is_saved_once_then_loaded_unchanged(workspace, tmp_path) -> None:

@@ -69,6 +69,9 @@ class RuntimeParams:
     inter_threads: int = 1
     execution: Literal["sequential", "parallel", "branches"] = "branches"
     spinning: bool = True
+    # execution branches: intra-op threads of the head's session (0 = all cores), which runs
+    # alone after the branches; its idle threads never spin (they would slow the next branches)
+    head_threads: int = 0
     optimized_dir: str | None = None  # cache of onnxruntime's optimised graph for this CPU
     # the slower-machine criterion: end to end >= this x a plain session's model alone
     # (260 / 232.8: the target over the model alone measured before issue 17)
@@ -86,8 +89,8 @@ class RuntimeParams:
     def __post_init__(self) -> None:
         if self.target_fps <= 0:
             raise ValueError("target_fps must be positive")
-        if self.threads < 0 or self.inter_threads < 0:
-            raise ValueError("threads and inter_threads must not be negative")
+        if self.threads < 0 or self.inter_threads < 0 or self.head_threads < 0:
+            raise ValueError("threads, inter_threads and head_threads must not be negative")
         if self.target_ratio <= 0:
             raise ValueError("target_ratio must be positive")
         if self.warmup < 0 or self.repetitions < 1:

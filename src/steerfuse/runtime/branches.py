@@ -86,10 +86,13 @@ class BranchedSession:
         cut: Cut,
         options: ort.SessionOptions,
         parallel: bool,
+        head_options: ort.SessionOptions | None = None,
     ) -> None:
-        def session(inputs: list[str], outputs: list[str]) -> ort.InferenceSession:
+        def session(
+            inputs: list[str], outputs: list[str], opts: ort.SessionOptions = options
+        ) -> ort.InferenceSession:
             return ort.InferenceSession(
-                _part(model, inputs, outputs), options, providers=["CPUExecutionProvider"]
+                _part(model, inputs, outputs), opts, providers=["CPUExecutionProvider"]
             )
 
         self.whole, self.cut = whole, cut
@@ -97,7 +100,7 @@ class BranchedSession:
             (name, tensors, session([name], tensors)) for name, tensors in cut.branches.items()
         ]
         handed = [t for _, tensors, _ in self._branches for t in tensors]
-        self._head = session(handed, cut.outputs)
+        self._head = session(handed, cut.outputs, head_options or options)
         self._pool = ThreadPoolExecutor(len(self._branches) - 1) if parallel else None
 
     @property
@@ -132,7 +135,10 @@ class BranchedSession:
 
 
 def open_branches(
-    path: Path, options: ort.SessionOptions, parallel: bool
+    path: Path,
+    options: ort.SessionOptions,
+    parallel: bool,
+    head_options: ort.SessionOptions | None = None,
 ) -> BranchedSession | None:
     """The branch sessions of the model at `path`, or None when its graph has no cut."""
     import onnx
@@ -143,4 +149,4 @@ def open_branches(
     if cut is None:
         return None
     whole = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
-    return BranchedSession(whole, model, cut, options, parallel)
+    return BranchedSession(whole, model, cut, options, parallel, head_options)

@@ -8,7 +8,8 @@ runtime` to help on a car's CPU is switched on there, not in code. numpy + onnxr
   export's two encoders) concurrently on `inter_threads` threads (onnxruntime's parallel
   executor); `branches` cuts the graph into one single-threaded session per encoder branch
   and the head, and runs the branches on their own threads at once (`runtime/branches.py`;
-  `threads: 1` runs them one after the other);
+  `threads: 1` runs them one after the other); `head_threads` threads (0 = all cores, never
+  spinning) run the head, which runs alone after the branches;
 - spinning: whether idle worker threads spin-wait for work (lower latency on an idle CPU,
   wasted cycles on a shared one);
 - optimized_dir: where onnxruntime's fully optimised graph for this CPU is saved on first
@@ -38,6 +39,7 @@ class SessionConfig:
     execution: Literal["sequential", "parallel", "branches"] = "sequential"
     spinning: bool = True
     optimized_dir: str | None = None
+    head_threads: int = 0
 
     @classmethod
     def from_params(cls, runtime: Any, **override: Any) -> SessionConfig:
@@ -48,6 +50,7 @@ class SessionConfig:
             "execution": runtime.execution,
             "spinning": runtime.spinning,
             "optimized_dir": runtime.optimized_dir,
+            "head_threads": runtime.head_threads,
         }
         values.update({k: v for k, v in override.items() if v is not None})
         return cls(**values)
@@ -122,7 +125,13 @@ def _open_branched(path: Path, config: SessionConfig) -> Any:
 
     one = config.options(threads=1)
     one.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
-    return open_branches(path, one, parallel=config.threads != 1)
+    head = None
+    if config.head_threads != 1:
+        head = config.options(threads=config.head_threads)
+        head.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
+        for key in SPIN_KEYS:  # spinning, they would share the cores with the next branches
+            head.add_session_config_entry(key, "0")
+    return open_branches(path, one, parallel=config.threads != 1, head_options=head)
 
 
 def _write_optimized(model: Path, cached: Path, config: SessionConfig) -> None:
