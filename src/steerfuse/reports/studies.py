@@ -23,9 +23,11 @@ from steerfuse.reports.stats import mean_std
 from steerfuse.reports.table1 import (
     LABELS,
     compare_to_reference,
+    diff_cell,
     fmt_num,
     read_json,
     seed_errors,
+    split_by_significance,
 )
 
 ABLATION_COLUMNS = (
@@ -141,13 +143,6 @@ def _setting_line(rows: list[dict[str, Any]]) -> str:
     )
 
 
-def _diff_cell(r: dict[str, Any]) -> str:
-    iv = r.get("_interval")
-    if iv is None:
-        return "-"
-    return f"{iv.difference:+.3f} [{iv.low:+.3f}, {iv.high:+.3f}]{' *' if iv.significant else ''}"
-
-
 def _study_significance(params: Params, rows: list[dict[str, Any]]) -> list[str]:
     ref = params.study.reference
     compared = [r for r in rows if r.get("_interval") is not None]
@@ -162,9 +157,7 @@ def _study_significance(params: Params, rows: list[dict[str, Any]]) -> list[str]
             ]
         )
     iv = compared[0]["_interval"]
-    better = [r["run"] for r in compared if r["_interval"].significant and r["_interval"].high < 0]
-    worse = [r["run"] for r in compared if r["_interval"].significant and r["_interval"].low > 0]
-    unsure = [r["run"] for r in compared if not r["_interval"].significant]
+    worse, better, unsure = split_by_significance(compared, "run")
     return [
         f"ΔRMSE: test RMSE minus {ref}'s on the same test pairs (mean over seeds), paired "
         f"bootstrap {iv.confidence:.0%} interval ({iv.resamples} resamples, numpy seed "
@@ -206,7 +199,7 @@ def ablation_markdown(params: Params, rows: list[dict[str, Any]]) -> str:
             fmt_num(r["eva"], ".3f"),
             fmt_num(r.get("seeds"), "d"),
             fmt_num(r["paper_rmse"], ".3f"),
-            "reference" if r["run"] == ref else _diff_cell(r),
+            "reference" if r["run"] == ref else diff_cell(r),
         ]
         lines.append("| " + " | ".join(cells) + " |")
     lines += [

@@ -288,7 +288,8 @@ def _pm(mean: Any, std: Any, spec: str) -> str:
     return format(mean, spec) + ("" if std is None else f" ± {format(std, spec)}")
 
 
-def _diff(r: dict[str, Any]) -> str:
+def diff_cell(r: dict[str, Any]) -> str:
+    """A row's ΔRMSE and interval as a table cell ('-' without a comparison)."""
     iv: Interval | None = r.get("_interval")
     if iv is None:
         return "-"
@@ -316,15 +317,24 @@ def _row_settings_notes(params: Params) -> list[str]:
     return [head, *lines, ""]
 
 
+def split_by_significance(
+    compared: list[dict[str, Any]], key: str
+) -> tuple[list[str], list[str], list[str]]:
+    """Rows (their `key`) significantly worse than, better than, not distinguishable from the
+    reference."""
+    worse = [r[key] for r in compared if r["_interval"].significant and r["_interval"].low > 0]
+    better = [r[key] for r in compared if r["_interval"].significant and r["_interval"].high < 0]
+    unsure = [r[key] for r in compared if not r["_interval"].significant]
+    return worse, better, unsure
+
+
 def _significance_notes(params: Params, rows: list[dict[str, Any]]) -> list[str]:
     cfg = params.report
     ref_label = LABELS.get(cfg.reference, cfg.reference)
     compared = [r for r in rows if r.get("_interval") is not None]
     if not compared:
         return []
-    better = [r["row"] for r in compared if r["_interval"].significant and r["_interval"].high < 0]
-    worse = [r["row"] for r in compared if r["_interval"].significant and r["_interval"].low > 0]
-    unsure = [r["row"] for r in compared if not r["_interval"].significant]
+    worse, better, unsure = split_by_significance(compared, "row")
     iv = compared[0]["_interval"]
     lines = [
         f"ΔRMSE: test RMSE minus {ref_label}'s on the same test pairs (mean over seeds), with a "
@@ -385,7 +395,7 @@ def markdown(rows: list[dict[str, Any]], params: Params | None = None) -> str:
                     _pm(r["rmse"], r.get("rmse_std"), ".3f") + (" ⚠" if diverged(r) else ""),
                     _pm(r["mae"], r.get("mae_std"), ".3f"),
                     _pm(r["eva"], r.get("eva_std"), ".3f"),
-                    _diff(r),
+                    diff_cell(r),
                     fmt_num(r["paper_rmse"], ".3f"),
                     fmt_num(r["paper_mae"], ".3f"),
                     fmt_num(r["paper_eva"], ".3f"),

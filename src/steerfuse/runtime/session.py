@@ -19,7 +19,7 @@ runtime` to help on a car's CPU is switched on there, not in code. numpy + onnxr
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -127,10 +127,9 @@ def _open_branched(path: Path, config: SessionConfig) -> Any:
     one.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
     head = None
     if config.head_threads != 1:
-        head = config.options(threads=config.head_threads)
+        # never spinning: idle, they would share the cores with the next pair's branches
+        head = replace(config, spinning=False).options(threads=config.head_threads)
         head.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
-        for key in SPIN_KEYS:  # spinning, they would share the cores with the next branches
-            head.add_session_config_entry(key, "0")
     return open_branches(path, one, parallel=config.threads != 1, head_options=head)
 
 
