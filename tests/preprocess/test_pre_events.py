@@ -192,3 +192,36 @@ def test_frame_without_the_little_endian_shortcut(monkeypatch, representation: s
     fast = event_frame(x, y, p, t, T0, T1, spec)
     monkeypatch.setattr(ev, "_LITTLE_ENDIAN", False)
     np.testing.assert_array_equal(event_frame(x, y, p, t, T0, T1, spec), fast)
+
+
+@pytest.mark.parametrize("downscale", [1, 2, 3, 4, 5, 8])
+@pytest.mark.parametrize("dtype", [np.uint16, np.uint32, np.int32, np.int64])
+def test_event_index_equals_the_wide_formula(downscale: int, dtype) -> None:
+    """The narrow-type arithmetic (unsigned coordinates) and the intp one give the same bins."""
+    spec = EventFrameSpec(346, 260, downscale)
+    x, y, p, _ = random_events(5000, 346, 260, seed=downscale)
+    x, y = x.astype(dtype), y.astype(dtype)
+    f = downscale
+    want = ((y.astype(np.int64) // f) * spec.out_width + x.astype(np.int64) // f) * 2 + p
+    got = event_index(x, y, p, spec)
+    assert got.dtype == np.intp
+    np.testing.assert_array_equal(got, want)
+
+
+@pytest.mark.parametrize("representation", ["counts_time", "time_bins"])
+def test_window_packet_without_anything_to_drop(representation: str) -> None:
+    """A packet wholly inside the window and on the sensor skips the masks: same frame."""
+    spec = EventFrameSpec(346, 260, 4, representation, time_bins=3)
+    x, y, p, t = random_events(4000, 346, 260, seed=7, t0=T0 + 5_000_000, t1=T1 - 5_000_000)
+    assert t.min() >= T0 and t.max() < T1
+    acc = EventAccumulator(spec, T0, T1)
+    assert acc.add(x, y, p, t) == len(t)
+    got, _ = acc.frame()
+    want = reference(x, y, p, t, T0, T1, spec)
+    n = 2 * spec.bins
+    np.testing.assert_array_equal(got[:n], want[:n])
+    # one event at the window's end (exclusive) is dropped, the others kept
+    t2 = t.copy()
+    t2[0] = T1
+    acc.reset(T0, T1)
+    assert acc.add(x, y, p, t2) == len(t) - 1

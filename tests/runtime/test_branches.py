@@ -175,3 +175,50 @@ def test_a_file_that_is_not_onnx_is_one_clear_error(tmp_path: Path) -> None:
     bad.write_bytes(b"not a model")
     with pytest.raises(SteerfuseError, match="not a loadable ONNX model"):
         open_session(bad, SessionConfig(execution="branches"))
+
+
+def test_run_fed_makes_the_inputs_on_the_caller_in_order_and_predicts_the_same(
+    tmp_path: Path,
+) -> None:
+    """The producers run one after the other on the caller's thread (the first branch already
+    running on the worker while the second input is made); the outputs are `run`'s."""
+    import threading
+
+    path = tmp_path / "two.onnx"
+    onnx.save(_model("two"), str(path))
+    branched = open_session(path, SessionConfig(execution="branches"))
+    feed = _feed(1)
+    calls: list[tuple[str, int]] = []
+
+    def make(name: str):
+        def produce() -> np.ndarray:
+            calls.append((name, threading.get_ident()))
+            return feed[name]
+
+        return produce
+
+    got = branched.run_fed(None, {"depth": make("depth"), "events": make("events")})[0]
+    np.testing.assert_array_equal(got, branched.run(None, feed)[0])
+    me = threading.get_ident()
+    assert calls == [("depth", me), ("events", me)]
+    calls.clear()
+    branched.run_fed(None, {"events": make("events"), "depth": make("depth")})
+    assert [c[0] for c in calls] == ["events", "depth"]
+
+
+def test_a_failing_producer_is_raised_after_the_started_branch_finished(tmp_path: Path) -> None:
+    path = tmp_path / "two.onnx"
+    onnx.save(_model("two"), str(path))
+    branched = open_session(path, SessionConfig(execution="branches"))
+    feed = _feed(1)
+
+    def broken() -> np.ndarray:
+        raise SteerfuseError("no events")
+
+    with pytest.raises(SteerfuseError, match="no events"):
+        branched.run_fed(None, {"depth": lambda: feed["depth"], "events": broken})
+    # the session is usable afterwards (nothing left running on the worker)
+    np.testing.assert_array_equal(
+        branched.run(None, feed)[0],
+        ort.InferenceSession(str(path), providers=["CPUExecutionProvider"]).run(None, feed)[0],
+    )

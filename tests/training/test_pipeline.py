@@ -14,6 +14,7 @@ import torch
 from mlflow import MlflowClient
 
 from steerfuse.cli import main
+from steerfuse.config import load_params
 from steerfuse.data import open_dataset
 from steerfuse.preprocess.normalise import normalise_pair
 from steerfuse.training import load_trained
@@ -66,7 +67,7 @@ def test_outputs_and_metrics_file(trained, mini) -> None:
 
 
 def test_predictions_file_agrees_with_metrics_and_with_a_numpy_forward(trained, mini) -> None:
-    root, _, _ = trained
+    root, params, _ = trained
     rows = list(csv.DictReader((root / "plots" / "ours" / "test_predictions.csv").open()))
     test = open_dataset(mini.dataset, "test")
     assert len(rows) == len(test)
@@ -79,12 +80,15 @@ def test_predictions_file_agrees_with_metrics_and_with_a_numpy_forward(trained, 
     span = json.loads((root / "metrics" / "ours.json").read_text())["range"]["test"]
     assert span["max_abs_prediction_deg"] == pytest.approx(np.abs(pred).max(), abs=1e-5)
     assert span["max_abs_truth_deg"] == pytest.approx(np.abs(truth).max(), abs=1e-5)
-    # the car's path: numpy normalisation of the stored pair, then the bare network
+    # the car's path: numpy normalisation of the stored pair, then the bare network, on the
+    # evaluation's first batch as it is (a batch of another size takes other convolution
+    # kernels: this barely trained network amplifies their rounding to % of 10^4 deg)
     trained_model = load_trained(root / "models" / "ours")
+    first = min(len(test), load_params(params).train.eval_batch_size)
     depth, events = zip(
         *(
             normalise_pair(test[i]["depth"], test[i]["events"], trained_model.stats)
-            for i in range(4)
+            for i in range(first)
         ),
         strict=True,
     )
@@ -92,7 +96,7 @@ def test_predictions_file_agrees_with_metrics_and_with_a_numpy_forward(trained, 
         out = trained_model.module.network(
             torch.tensor(np.stack(depth)), torch.tensor(np.stack(events))
         )
-    np.testing.assert_allclose(out.prediction.numpy(), pred[:4], rtol=1e-4, atol=1e-4)
+    np.testing.assert_allclose(out.prediction.numpy(), pred[:first], rtol=1e-4, atol=1e-4)
     assert (root / "plots" / "ours" / "test_predictions.png").stat().st_size > 10_000
 
 

@@ -7,7 +7,10 @@ the runner's preprocessing (numpy + onnxruntime only; the PyTorch comparison liv
   `infer` is also timed interleaved with the bare call, so that load from other processes
   hits both alike;
 - end to end: what the car does per scan: the new scan's depth map, the event frame of the
-  window, normalisation and inference (the previous scan's depth map is kept from before);
+  window, normalisation and inference (the previous scan's depth map is kept from before),
+  the runner's way (`infer_fed`: with branch sessions each input is made on its branch's
+  thread, the compiled event kernels); beside it, interleaved, the same work as the runner
+  did before issue 17 (the numpy passes, every input first, then the model);
   each step's time is the latency from the scan's arrival to the steering (p50, p99, and
   the share of scans slower than the scan period);
 - baselines, interleaved with the configured session: a plain onnxruntime session (default
@@ -153,10 +156,16 @@ def benchmark(
     def checks() -> None:
         runner.feed(depth, events)
 
-    def car_step() -> None:
+    def car_step() -> None:  # the runner's way (`infer_fed`: each input on its branch)
+        runner.infer_fed(
+            lambda: runner.depth_input(depth_a, runner.depth_map(scan_b)),
+            lambda: runner.events_input(runner.event_frame(x, y, p, t, 0, WINDOW_NS)),
+        )
+
+    def serial_step() -> None:  # the runner before issue 17: numpy, every input first
         d = runner.depth_map(scan_b)
-        f = runner.event_frame(x, y, p, t, 0, WINDOW_NS)
-        dd, ee = runner.model_inputs(depth_a, d, f)
+        f = runner.event_frame(x, y, p, t, 0, WINDOW_NS, fast=False)
+        dd, ee = runner.model_inputs(depth_a, d, f, fast=False)
         runner.infer(dd, ee)
 
     def run_other(s: Any) -> Callable[[], Any]:
@@ -166,6 +175,7 @@ def benchmark(
     # every figure compared with another is timed in one loop, in a fresh random order each
     # round: under load the first block of a round measurably fares better than the last
     timed = {"model": bare, "runner": wrapped, "end_to_end": car_step, **other_fns}
+    timed["end_to_end_serial"] = serial_step
     samples: dict[str, list[float]] = {k: [] for k in timed}
     order = np.random.default_rng(0)
     names = list(timed)
@@ -184,14 +194,17 @@ def benchmark(
         d = runner.depth_map(scan_b)
         return runner.model_inputs(depth_a, d, runner.event_frame(x, y, p, t, 0, WINDOW_NS))
 
-    depth_s, frame_s, norm_s = [], [], []
+    depth_s, frame_s, norm_s, frame_np, norm_np = [], [], [], [], []
     overlap_fps = overlapped_fps(runner, prepare, repetitions) if overlap else None
     for _ in range(repetitions):  # the preprocessing steps on their own
         depth_s.append(_timed(lambda: runner.depth_map(scan_b)))
         frame_s.append(_timed(lambda: runner.event_frame(x, y, p, t, 0, WINDOW_NS)))
         norm_s.append(_timed(lambda: runner.model_inputs(depth_a, depth_a, frame)))
+        frame_np.append(_timed(lambda: runner.event_frame(x, y, p, t, 0, WINDOW_NS, fast=False)))
+        norm_np.append(_timed(lambda: runner.model_inputs(depth_a, depth_a, frame, fast=False)))
 
     model, wrapper, e2e = _ms(bare_s), _ms(runner_s), _ms(e2e_s)
+    serial = _ms(samples["end_to_end_serial"])
     fps = 1e3 / model["mean"]
     e2e_fps = 1e3 / e2e["mean"]
     alone = {k: 1e3 / _ms(v)["mean"] for k, v in other_s.items()}
@@ -225,6 +238,11 @@ def benchmark(
         # preprocessing (one depth map, the event frame, normalisation) beside the model
         "preprocess_overhead_ratio": sum(steps.values()) / model["p50"],
         "end_to_end_fps": e2e_fps,
+        # the same pairs the runner's way before issue 17 (numpy passes, every input before
+        # the model), interleaved in the same loop
+        "preprocess_in_branches": runner.fed_branches,
+        "end_to_end_serial_fps": 1e3 / serial["mean"],
+        "end_to_end_vs_serial": serial["mean"] / e2e["mean"],
         "end_to_end_latency_ms_p50": e2e["p50"],
         "end_to_end_latency_ms_p99": e2e["p99"],
         # scan arrival -> steering, preprocessing included, against the 25 ms scan period
@@ -242,6 +260,12 @@ def benchmark(
         "vs": reference,
         "target_ratio": target_ratio,
         "preprocess_ms_p50": steps,
+        # the numpy passes of the same steps (runtime.fast_events: false, the serial end to end)
+        "preprocess_numpy_ms_p50": {
+            "event_frame": _ms(frame_np)["p50"],
+            "normalise": _ms(norm_np)["p50"],
+        },
+        "fast_events": runner.fast_events,
         "events_per_window": events_per_window,
         "target_fps": target_fps,
         # the car gets what end to end delivers; the model alone is reported beside it

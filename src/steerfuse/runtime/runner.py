@@ -10,6 +10,7 @@ data fails as one clear `SteerfuseError` rather than deep inside onnxruntime.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -19,7 +20,8 @@ import onnxruntime as ort
 from steerfuse.errors import SteerfuseError
 from steerfuse.preprocess.depth import depth_to_float, scan_depth
 from steerfuse.preprocess.events import EventAccumulator, frame_to_float
-from steerfuse.preprocess.normalise import normalise_pair
+from steerfuse.preprocess.events_fast import FastEvents
+from steerfuse.preprocess.normalise import normalise_depth, normalise_events
 from steerfuse.runtime.metadata import (
     INPUT_DEPTH,
     INPUT_EVENTS,
@@ -109,6 +111,12 @@ class SteeringRunner:
         self._camera = pre.camera_model
         self._stats = pre.stats
         self._acc: EventAccumulator | None = None
+        # the compiled event path (None: numba missing, a layout it lacks, or switched off)
+        self._fast = (
+            FastEvents.for_spec(self._spec, self._stats)
+            if self.session_config.fast_events
+            else None
+        )
         self._depth_shape = pre.depth_shape
         self._events_shape = pre.events_shape
         self._output = [OUTPUT]
@@ -166,6 +174,45 @@ class SteeringRunner:
         """Steering in degrees (N,) for normalised inputs (N, 2, H, W) and (N, C, H, W)."""
         return self.session.run(self._output, self.feed(depth, events))[0]
 
+    @property
+    def fast_events(self) -> bool:
+        """Whether the event frame and its normalisation run on the compiled kernels."""
+        return self._fast is not None
+
+    @property
+    def fed_branches(self) -> bool:
+        """Whether `infer_fed` starts the first branch before the second input is made."""
+        run_fed = getattr(self.session, "run_fed", None)
+        return (
+            run_fed is not None
+            and self.session.parallel
+            and self.session_config.preprocess_in_branches
+        )
+
+    def infer_fed(
+        self, depth: Callable[[], np.ndarray], events: Callable[[], np.ndarray]
+    ) -> np.ndarray:
+        """`infer(depth(), events())` for one pair (batch 1), the same predictions; with branch
+        sessions (`preprocess_in_branches`) the depth branch starts on its worker as soon as
+        `depth()` returned, and `events()` is made while it runs (`BranchedSession.run_fed`)."""
+        if not self.fed_branches:
+            return self.infer(depth(), events())
+
+        def one(name: str, make: Callable[[], np.ndarray], shape: tuple[int, int, int]):
+            def produce() -> np.ndarray:
+                array = self._check_tensor(name, make(), shape)
+                if array.shape[0] != 1:
+                    raise SteerfuseError(f"{name} holds {array.shape[0]} samples, infer_fed one")
+                return array
+
+            return produce
+
+        producers = {
+            INPUT_DEPTH: one("depth", depth, self._depth_shape),
+            INPUT_EVENTS: one("events", events, self._events_shape),
+        }
+        return self.session.run_fed(self._output, producers)[0]
+
     # -- preprocessing ----------------------------------------------------------------------
     def depth_map(self, ranges: Any) -> np.ndarray:
         """The stored (uint8 proximity) depth map of one scan; NaN/inf ranges mean no return."""
@@ -189,16 +236,22 @@ class SteeringRunner:
         t_ns: Any,
         t_start_ns: int,
         t_end_ns: int,
+        *,
+        fast: bool = True,
     ) -> np.ndarray:
         """The stored event frame of the events with t_start_ns <= t < t_end_ns.
 
         Events outside the window or off the sensor are ignored, as extraction does.
+        `fast`: the compiled path where the runner has one (the same frame, bit for bit);
+        False: extraction's `EventAccumulator`.
         """
         x, y, polarity, t_ns = check_events(x, y, polarity, t_ns)
         if int(t_end_ns) <= int(t_start_ns):
             raise SteerfuseError(
                 f"the event window must end after it starts ({t_start_ns} .. {t_end_ns} ns)"
             )
+        if fast and self._fast is not None:
+            return self._fast.frame(x, y, polarity, t_ns, t_start_ns, t_end_ns).copy()
         if self._acc is None:
             self._acc = EventAccumulator(self._spec, int(t_start_ns), int(t_end_ns))
         else:
@@ -208,12 +261,32 @@ class SteeringRunner:
         return self._acc.frame()[0]
 
     def model_inputs(
-        self, depth_prev: np.ndarray, depth_curr: np.ndarray, frame: np.ndarray
+        self,
+        depth_prev: np.ndarray,
+        depth_curr: np.ndarray,
+        frame: np.ndarray,
+        *,
+        fast: bool = True,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Stored depth maps of scans k, k+1 and the stored frame -> normalised batch of one."""
+        return self.depth_input(depth_prev, depth_curr), self.events_input(frame, fast=fast)
+
+    def depth_input(self, depth_prev: np.ndarray, depth_curr: np.ndarray) -> np.ndarray:
+        """The normalised depth input (1, 2, H, W) of scans k, k+1 (`normalise_pair`'s depth)."""
         depth = depth_to_float(np.stack([depth_prev, depth_curr]))
-        depth, events = normalise_pair(depth, frame_to_float(frame, self._spec), self._stats)
-        return depth[None], events[None]
+        return normalise_depth(depth, self._stats)[None]
+
+    def events_input(self, frame: np.ndarray, *, fast: bool = True) -> np.ndarray:
+        """The normalised events input (1, C, H, W) of a stored frame (`normalise_pair`'s;
+        `fast`: by the compiled kernel where the runner has one)."""
+        if (
+            fast
+            and self._fast is not None
+            and frame.shape == self._events_shape
+            and frame.dtype == self._spec.dtype
+        ):
+            return self._fast.normalised(frame).copy()
+        return normalise_events(frame_to_float(frame, self._spec), self._stats)[None]
 
     def predict(
         self,
@@ -228,8 +301,9 @@ class SteeringRunner:
     ) -> float:
         """Steering (degrees, positive = left) at scan k+1 from scans k, k+1 and the raw events
         between their stamps (t_start_ns = stamp of scan k, t_end_ns = stamp of scan k+1)."""
-        frame = self.event_frame(x, y, polarity, t_ns, t_start_ns, t_end_ns)
-        depth, events = self.model_inputs(
-            self.depth_map(ranges_prev), self.depth_map(ranges_curr), frame
+        x, y, polarity, t_ns = check_events(x, y, polarity, t_ns)  # before any thread starts
+        out = self.infer_fed(
+            lambda: self.depth_input(self.depth_map(ranges_prev), self.depth_map(ranges_curr)),
+            lambda: self.events_input(self.event_frame(x, y, polarity, t_ns, t_start_ns, t_end_ns)),
         )
-        return float(self.infer(depth, events)[0])
+        return float(out[0])

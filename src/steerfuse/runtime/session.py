@@ -9,7 +9,11 @@ runtime` to help on a car's CPU is switched on there, not in code. numpy + onnxr
   executor); `branches` cuts the graph into one single-threaded session per encoder branch
   and the head, and runs the branches on their own threads at once (`runtime/branches.py`;
   `threads: 1` runs them one after the other); `head_threads` threads (0 = all cores, never
-  spinning) run the head, which runs alone after the branches;
+  spinning) run the head, which runs alone after the branches; `preprocess_in_branches`:
+  the runner starts the depth branch as soon as its input is made and makes the events
+  input while it runs (`SteeringRunner.infer_fed`);
+- fast_events: the runner makes the event frame and its normalisation with the compiled
+  kernels of `preprocess/events_fast.py` (where numba is installed), not the numpy passes;
 - spinning: whether idle worker threads spin-wait for work (lower latency on an idle CPU,
   wasted cycles on a shared one);
 - optimized_dir: where onnxruntime's fully optimised graph for this CPU is saved on first
@@ -40,6 +44,8 @@ class SessionConfig:
     spinning: bool = True
     optimized_dir: str | None = None
     head_threads: int = 0
+    preprocess_in_branches: bool = True
+    fast_events: bool = True
 
     @classmethod
     def from_params(cls, runtime: Any, **override: Any) -> SessionConfig:
@@ -51,6 +57,8 @@ class SessionConfig:
             "spinning": runtime.spinning,
             "optimized_dir": runtime.optimized_dir,
             "head_threads": runtime.head_threads,
+            "preprocess_in_branches": runtime.preprocess_in_branches,
+            "fast_events": runtime.fast_events,
         }
         values.update({k: v for k, v in override.items() if v is not None})
         return cls(**values)

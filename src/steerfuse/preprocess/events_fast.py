@@ -1,0 +1,238 @@
+"""Compiled (numba) event frame and its normalisation for one window: the car's fast path.
+
+The numpy path (`EventAccumulator`, `normalise_events`) is a dozen vectorised passes over the
+events and the frame, each with its temporaries; right after an inference has streamed the
+model's weights through the caches, those passes ran 1.6 ms for one pair of 50,000 events
+(issue 17). Here the window's events are filtered, binned, counted and time-stamped in one
+loop, and the stored frame is normalised in two passes, into buffers kept between calls;
+the loops release the GIL. They are the numpy path's arithmetic, operation for operation:
+the same stored frame bit for bit (tests/preprocess/test_pre_events_fast.py), and the same
+normalised input up to the float64 summation order of the per-window statistics.
+
+`FastEvents.for_spec` returns None where numba is not installed or the layout is one the
+kernels do not cover (`time_bins`); callers then keep the numpy path. numpy + numba only.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from steerfuse.preprocess.events import EventFrameSpec
+from steerfuse.preprocess.normalise import _MIN_STD, NormStats
+
+try:
+    import numba
+except ImportError:  # the numpy path stays
+    numba = None
+
+_KERNELS: dict[str, object] = {}
+
+
+def _kernels() -> dict[str, object]:
+    """Compiled on first use (cached on disk by numba), so importing this costs nothing."""
+    if _KERNELS or numba is None:
+        return _KERNELS
+    njit = numba.njit(nogil=True, cache=True)
+
+    @njit
+    def accumulate(counts, last, x, y, p, t, t0, t1, col_of, row_of):
+        """Counts (pixel-major, off then on) and latest relative times of the window's
+        events on the sensor; returns how many were taken. `col_of[x]`, `row_of[y]`: the
+        block column and the block row's first pixel (tables: no division per event)."""
+        n = 0
+        width = col_of.shape[0]
+        height = row_of.shape[0]
+        for i in range(t.shape[0]):
+            ti = t[i]
+            if ti < t0 or ti >= t1:
+                continue
+            xi = np.int64(x[i])
+            yi = np.int64(y[i])
+            if xi >= width or yi >= height:
+                continue
+            px = row_of[yi] + col_of[xi]
+            counts[2 * px + np.int64(p[i])] += 1
+            rel = ti - t0
+            if rel > last[px]:
+                last[px] = rel
+            n += 1
+        return n
+
+    @njit
+    def store(counts, last, out, top, scale, with_time):
+        """The stored frame (EventAccumulator.frame): on, off counts clipped at `top`, then
+        1 + floor(latest / window * (top - 1)) in float32, 0 where no event; returns how
+        many count values saturated."""
+        saturated = 0
+        pixels = last.shape[0]
+        for j in range(pixels):
+            on = counts[2 * j + 1]
+            off = counts[2 * j]
+            if on > top:
+                on = top
+                saturated += 1
+            if off > top:
+                off = top
+                saturated += 1
+            out[0, j] = on
+            out[1, j] = off
+            if with_time:
+                q = np.float32(last[j]) * scale + np.float32(1.0)
+                if scale > 1 and q < 0:
+                    q = np.float32(0.0)
+                out[2, j] = np.int64(q)
+        return saturated
+
+    @njit
+    def normalise(frame, out, log_lut, is_log, window, chan_scale, mean_c, std_c, min_std):
+        """normalise_events(frame_to_float(frame)): log1p of the count channels (a table of
+        the float32 log1p of every stored value), their per-window standardisation over
+        non-zero pixels in float64, then each channel's (x - mean) / std in float32."""
+        channels, pixels = frame.shape
+        total = 0.0
+        hits = 0
+        for c in range(channels):
+            if is_log[c]:
+                for j in range(pixels):
+                    v = log_lut[frame[c, j]]
+                    out[c, j] = v
+                    if v > 0:
+                        total += np.float64(v)
+                        hits += 1
+            else:
+                for j in range(pixels):
+                    out[c, j] = np.float32(frame[c, j]) * chan_scale[c]
+        if window and hits:
+            mean = total / hits
+            var = 0.0
+            for c in range(channels):
+                if is_log[c]:
+                    for j in range(pixels):
+                        v = out[c, j]
+                        if v > 0:
+                            d = np.float64(v) - mean
+                            var += d * d
+            var /= hits
+            std = np.sqrt(var) if var > min_std * min_std else 1.0
+            for c in range(channels):
+                if is_log[c]:
+                    for j in range(pixels):
+                        v = out[c, j]
+                        if v > 0:
+                            out[c, j] = np.float32((np.float64(v) - mean) / std)
+        for c in range(channels):
+            m = mean_c[c]
+            s = std_c[c]
+            for j in range(pixels):
+                out[c, j] = (out[c, j] - m) / s
+
+    _KERNELS.update(accumulate=accumulate, store=store, normalise=normalise)
+    return _KERNELS
+
+
+class FastEvents:
+    """One window's events -> the stored frame -> the normalised input, in kept buffers.
+
+    `frame` returns a view of a buffer that the next call overwrites (copy to keep it);
+    `normalised` likewise returns the (1, C, H, W) input buffer.
+    """
+
+    def __init__(self, spec: EventFrameSpec, stats: NormStats | None) -> None:
+        self.spec = spec
+        h, w = spec.out_height, spec.out_width
+        self._pixels = h * w
+        self._counts = np.zeros(2 * self._pixels, np.int64)
+        self._last = np.full(self._pixels, -1, np.int64)
+        self._frame = np.zeros((spec.channels, h, w), spec.dtype)
+        f = spec.downscale
+        self._col_of = np.arange(spec.width, dtype=np.int64) // f
+        self._row_of = (np.arange(spec.height, dtype=np.int64) // f) * w
+        self._stats = stats
+        self.saturated = 0
+        self.n_events = 0
+        self._k = _kernels()
+        if stats is not None:
+            top = spec.max_value
+            # float32 log1p of every stored value, as numpy computes it on the frame
+            self._log_lut = np.log1p(np.arange(top + 1, dtype=np.float32))
+            is_log = np.zeros(spec.channels, np.bool_)
+            is_log[list(stats.log_channels)] = True
+            self._is_log = is_log
+            self._chan_scale = np.asarray(spec.channel_scale, np.float32)
+            self._mean = np.asarray(stats.event_mean, np.float32)
+            self._std = np.asarray(stats.event_std, np.float32)
+            self._window = stats.window == "nonzero"
+            self._input = np.empty((1, spec.channels, h, w), np.float32)
+
+    @classmethod
+    def for_spec(cls, spec: EventFrameSpec, stats: NormStats | None = None) -> FastEvents | None:
+        """The fast path of `spec`, or None (no numba, or a layout it does not cover)."""
+        if numba is None or spec.representation not in ("counts_time", "counts"):
+            return None
+        if stats is not None and stats.event_channels != spec.channels:
+            return None
+        if stats is not None and any(spec.channel_scale[c] != 1.0 for c in stats.log_channels):
+            return None  # log1p of a scaled channel (the time surface): not a table of values
+        return cls(spec, stats)
+
+    def frame(
+        self,
+        x: np.ndarray,
+        y: np.ndarray,
+        polarity: np.ndarray,
+        t_ns: np.ndarray,
+        t_start_ns: int,
+        t_end_ns: int,
+    ) -> np.ndarray:
+        """The stored frame (C, H', W') of the events with t_start_ns <= t < t_end_ns on the
+        sensor (checked arrays: `runner.check_events`), as `EventAccumulator` makes it."""
+        spec, k = self.spec, self._k
+        t0, t1 = int(t_start_ns), int(t_end_ns)
+        self._counts.fill(0)
+        self._last.fill(-1)
+        self.n_events = k["accumulate"](
+            self._counts,
+            self._last,
+            x,
+            y,
+            polarity,
+            t_ns,
+            t0,
+            t1,
+            self._col_of,
+            self._row_of,
+        )
+        flat = self._frame.reshape(spec.channels, self._pixels)
+        if self.n_events == 0:
+            flat.fill(0)
+            self.saturated = 0
+            return self._frame
+        scale = np.float32((spec.max_value - 1) / (t1 - t0))
+        self.saturated = k["store"](
+            self._counts,
+            self._last,
+            flat,
+            spec.max_value,
+            scale,
+            spec.representation == "counts_time",
+        )
+        return self._frame
+
+    def normalised(self, frame: np.ndarray) -> np.ndarray:
+        """`normalise_events(frame_to_float(frame), stats)[None]` of a stored frame."""
+        if self._stats is None:
+            raise ValueError("FastEvents was made without normalisation statistics")
+        c = self.spec.channels
+        frame = np.ascontiguousarray(frame).reshape(c, self._pixels)
+        self._k["normalise"](
+            frame,
+            self._input.reshape(c, self._pixels),
+            self._log_lut,
+            self._is_log,
+            self._window,
+            self._chan_scale,
+            self._mean,
+            self._std,
+            _MIN_STD,
+        )
+        return self._input
