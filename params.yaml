@@ -264,10 +264,11 @@ runtime:
   spinning: true              # idle onnxruntime threads spin-wait (bench runtime --sweep)
   head_threads: 0             # branches: the head session's threads (0 = all cores, never spinning;
                               # CMX 51 -> 77 FPS, SAFusion 108 -> 127, ours unchanged: README)
-  preprocess_in_branches: true  # branches: each input's preprocessing on its branch's thread,
-                              # overlapping the other branch's inference (README, issue 17)
-  fast_events: true           # event frame + normalisation by compiled (numba) kernels, the
-                              # same inputs as the numpy passes (README, issue 17)
+  preprocess_in_branches: false  # branches: start the depth branch before the events input is
+                              # made (end to end within 2 % either way with the compiled
+                              # preprocessing: off; README, issue 17)
+  fast_preprocessing: true    # depth map, event frame, normalisation by compiled (numba)
+                              # kernels: the same inputs as the numpy passes (README, issue 17)
   optimized_dir: null         # folder caching onnxruntime's optimised graph for this CPU
   target_ratio: 1.12          # slower CPU: pass = end to end >= this x plain model alone
   warmup: 5                   # untimed runs before each block of timed runs

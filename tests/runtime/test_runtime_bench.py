@@ -64,12 +64,12 @@ def test_json_figures_beside_pytorch_eager_written_and_logged(
     assert res["end_to_end_fps"] > 0 and res["end_to_end_latency_ms_p50"] > 0
     # the runner's way beside its pre-issue-17 way (numpy passes, serial), in the same loop;
     # threads 1: the branches run one after the other, so nothing is started early
-    assert res["fast_events"] is True and res["preprocess_in_branches"] is False
+    assert res["fast_preprocessing"] is True and res["preprocess_in_branches"] is False
     assert res["end_to_end_serial_fps"] > 0
     assert res["end_to_end_vs_serial"] == pytest.approx(
         res["end_to_end_fps"] / res["end_to_end_serial_fps"]
     )
-    assert set(res["preprocess_numpy_ms_p50"]) == {"event_frame", "normalise"}
+    assert set(res["preprocess_numpy_ms_p50"]) == {"depth_map", "event_frame", "normalise"}
     assert res["torch_eager_fps"] > 0 and res["torch_eager_model"].startswith("checkpoint")
     assert res["ort_vs_torch_eager"] == pytest.approx(res["fps"] / res["torch_eager_fps"])
     assert 0 <= res["runner_overhead_ratio"] < 1

@@ -241,20 +241,23 @@ def test_metadata_that_contradicts_the_model_is_refused(workspace, runner, tmp_p
 
 
 def test_the_fast_path_predicts_what_the_numpy_path_predicts(workspace) -> None:
-    """The runner's defaults (branch sessions, the depth branch started before the events
-    input is made, the compiled event kernels) against one session and the numpy passes:
-    the same predictions (issue 17: within 1e-4 deg), the same stored frames."""
+    """Branch sessions, the depth branch started before the events input is made and the
+    compiled kernels against one session and the numpy passes: the same predictions (issue
+    17: within 1e-4 deg), the same stored frames and depth maps."""
     from steerfuse.runtime.session import SessionConfig
 
-    fast = SteeringRunner(workspace.onnx, session=SessionConfig(execution="branches"))
+    fast = SteeringRunner(
+        workspace.onnx,
+        session=SessionConfig(execution="branches", preprocess_in_branches=True),
+    )
     slow = SteeringRunner(
         workspace.onnx,
         session=SessionConfig(
-            execution="sequential", fast_events=False, preprocess_in_branches=False
+            execution="sequential", fast_preprocessing=False, preprocess_in_branches=False
         ),
     )
-    assert fast.fast_events and fast.fed_branches
-    assert not slow.fast_events and not slow.fed_branches
+    assert fast.fast_preprocessing and fast.fed_branches
+    assert not slow.fast_preprocessing and not slow.fed_branches
     t0, t1 = 3 * NS, 3 * NS + 25_000_000
     r0, r1 = corridor_scan(fast, 0.0, 1), corridor_scan(fast, 0.1, 2)
     worst = 0.0
@@ -263,6 +266,7 @@ def test_the_fast_path_predicts_what_the_numpy_path_predicts(workspace) -> None:
         np.testing.assert_array_equal(
             fast.event_frame(x, y, p, t, t0, t1), slow.event_frame(x, y, p, t, t0, t1)
         )
+        np.testing.assert_array_equal(fast.depth_map(r1), slow.depth_map(r1))
         a = fast.predict(r0, r1, x, y, p, t, t0, t1)
         b = slow.predict(r0, r1, x, y, p, t, t0, t1)
         worst = max(worst, abs(a - b))

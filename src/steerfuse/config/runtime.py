@@ -72,11 +72,11 @@ class RuntimeParams:
     # execution branches: intra-op threads of the head's session (0 = all cores), which runs
     # alone after the branches; its idle threads never spin (they would slow the next branches)
     head_threads: int = 0
-    # execution branches: each input's preprocessing on its branch's thread, overlapping the
-    # other branch's inference (runtime/runner.py `infer_fed`)
-    preprocess_in_branches: bool = True
-    # the event frame and its normalisation by compiled kernels (preprocess/events_fast.py)
-    fast_events: bool = True
+    # execution branches: the depth branch started before the events input is made, which
+    # then overlaps its inference (runtime/runner.py `infer_fed`)
+    preprocess_in_branches: bool = False
+    # depth map, event frame and normalisation by compiled kernels (preprocess/*_fast.py)
+    fast_preprocessing: bool = True
     optimized_dir: str | None = None  # cache of onnxruntime's optimised graph for this CPU
     # the slower-machine criterion: end to end >= this x a plain session's model alone
     # (260 / 232.8: the target over the model alone measured before issue 17)

@@ -15,23 +15,26 @@ kernels do not cover (`time_bins`); callers then keep the numpy path. numpy + nu
 
 from __future__ import annotations
 
+import importlib.util
+
 import numpy as np
 
 from steerfuse.preprocess.events import EventFrameSpec
 from steerfuse.preprocess.normalise import _MIN_STD, NormStats
 
-try:
-    import numba
-except ImportError:  # the numpy path stays
-    numba = None
+# numba is imported on first use (its import costs ~0.3 s to every command that only
+# imports the runtime)
+HAS_NUMBA = importlib.util.find_spec("numba") is not None
 
 _KERNELS: dict[str, object] = {}
 
 
 def _kernels() -> dict[str, object]:
     """Compiled on first use (cached on disk by numba), so importing this costs nothing."""
-    if _KERNELS or numba is None:
+    if _KERNELS or not HAS_NUMBA:
         return _KERNELS
+    import numba
+
     njit = numba.njit(nogil=True, cache=True)
 
     @njit
@@ -167,7 +170,7 @@ class FastEvents:
     @classmethod
     def for_spec(cls, spec: EventFrameSpec, stats: NormStats | None = None) -> FastEvents | None:
         """The fast path of `spec`, or None (no numba, or a layout it does not cover)."""
-        if numba is None or spec.representation not in ("counts_time", "counts"):
+        if not HAS_NUMBA or spec.representation not in ("counts_time", "counts"):
             return None
         if stats is not None and stats.event_channels != spec.channels:
             return None

@@ -9,7 +9,7 @@ the runner's preprocessing (numpy + onnxruntime only; the PyTorch comparison liv
 - end to end: what the car does per scan: the new scan's depth map, the event frame of the
   window, normalisation and inference (the previous scan's depth map is kept from before),
   the runner's way (`infer_fed`: with branch sessions each input is made on its branch's
-  thread, the compiled event kernels); beside it, interleaved, the same work as the runner
+  thread, the compiled kernels); beside it, interleaved, the same work as the runner
   did before issue 17 (the numpy passes, every input first, then the model);
   each step's time is the latency from the scan's arrival to the steering (p50, p99, and
   the share of scans slower than the scan period);
@@ -163,7 +163,7 @@ def benchmark(
         )
 
     def serial_step() -> None:  # the runner before issue 17: numpy, every input first
-        d = runner.depth_map(scan_b)
+        d = runner.depth_map(scan_b, fast=False)
         f = runner.event_frame(x, y, p, t, 0, WINDOW_NS, fast=False)
         dd, ee = runner.model_inputs(depth_a, d, f, fast=False)
         runner.infer(dd, ee)
@@ -194,13 +194,14 @@ def benchmark(
         d = runner.depth_map(scan_b)
         return runner.model_inputs(depth_a, d, runner.event_frame(x, y, p, t, 0, WINDOW_NS))
 
-    depth_s, frame_s, norm_s, frame_np, norm_np = [], [], [], [], []
+    depth_s, frame_s, norm_s, frame_np, norm_np, depth_np = [], [], [], [], [], []
     overlap_fps = overlapped_fps(runner, prepare, repetitions) if overlap else None
     for _ in range(repetitions):  # the preprocessing steps on their own
         depth_s.append(_timed(lambda: runner.depth_map(scan_b)))
         frame_s.append(_timed(lambda: runner.event_frame(x, y, p, t, 0, WINDOW_NS)))
         norm_s.append(_timed(lambda: runner.model_inputs(depth_a, depth_a, frame)))
         frame_np.append(_timed(lambda: runner.event_frame(x, y, p, t, 0, WINDOW_NS, fast=False)))
+        depth_np.append(_timed(lambda: runner.depth_map(scan_b, fast=False)))
         norm_np.append(_timed(lambda: runner.model_inputs(depth_a, depth_a, frame, fast=False)))
 
     model, wrapper, e2e = _ms(bare_s), _ms(runner_s), _ms(e2e_s)
@@ -260,12 +261,14 @@ def benchmark(
         "vs": reference,
         "target_ratio": target_ratio,
         "preprocess_ms_p50": steps,
-        # the numpy passes of the same steps (runtime.fast_events: false, the serial end to end)
+        # the numpy passes of the same steps (runtime.fast_preprocessing: false; the serial
+        # end to end)
         "preprocess_numpy_ms_p50": {
+            "depth_map": _ms(depth_np)["p50"],
             "event_frame": _ms(frame_np)["p50"],
             "normalise": _ms(norm_np)["p50"],
         },
-        "fast_events": runner.fast_events,
+        "fast_preprocessing": runner.fast_preprocessing,
         "events_per_window": events_per_window,
         "target_fps": target_fps,
         # the car gets what end to end delivers; the model alone is reported beside it

@@ -19,6 +19,7 @@ import onnxruntime as ort
 
 from steerfuse.errors import SteerfuseError
 from steerfuse.preprocess.depth import depth_to_float, scan_depth
+from steerfuse.preprocess.depth_fast import FastDepth
 from steerfuse.preprocess.events import EventAccumulator, frame_to_float
 from steerfuse.preprocess.events_fast import FastEvents
 from steerfuse.preprocess.normalise import normalise_depth, normalise_events
@@ -111,11 +112,11 @@ class SteeringRunner:
         self._camera = pre.camera_model
         self._stats = pre.stats
         self._acc: EventAccumulator | None = None
-        # the compiled event path (None: numba missing, a layout it lacks, or switched off)
-        self._fast = (
-            FastEvents.for_spec(self._spec, self._stats)
-            if self.session_config.fast_events
-            else None
+        # the compiled paths (None: numba missing, a layout they lack, or switched off)
+        fast = self.session_config.fast_preprocessing
+        self._fast = FastEvents.for_spec(self._spec, self._stats) if fast else None
+        self._fast_depth = (
+            FastDepth.for_layout(self._scan, self._camera, self._dspec, pre.view) if fast else None
         )
         self._depth_shape = pre.depth_shape
         self._events_shape = pre.events_shape
@@ -175,9 +176,10 @@ class SteeringRunner:
         return self.session.run(self._output, self.feed(depth, events))[0]
 
     @property
-    def fast_events(self) -> bool:
-        """Whether the event frame and its normalisation run on the compiled kernels."""
-        return self._fast is not None
+    def fast_preprocessing(self) -> bool:
+        """Whether the event frame, its normalisation and the depth map (camera view) run on
+        the compiled kernels."""
+        return self._fast is not None or self._fast_depth is not None
 
     @property
     def fed_branches(self) -> bool:
@@ -214,8 +216,10 @@ class SteeringRunner:
         return self.session.run_fed(self._output, producers)[0]
 
     # -- preprocessing ----------------------------------------------------------------------
-    def depth_map(self, ranges: Any) -> np.ndarray:
-        """The stored (uint8 proximity) depth map of one scan; NaN/inf ranges mean no return."""
+    def depth_map(self, ranges: Any, *, fast: bool = True) -> np.ndarray:
+        """The stored (uint8 proximity) depth map of one scan; NaN/inf ranges mean no return.
+
+        `fast`: the compiled path where the runner has one (the same map, bit for bit)."""
         r = np.asarray(ranges)
         beams = self.preprocessing.beams
         if r.ndim != 1 or len(r) != beams:
@@ -225,6 +229,8 @@ class SteeringRunner:
             )
         if not np.issubdtype(r.dtype, np.floating):
             raise SteerfuseError(f"scan ranges must be floating point (metres), got {r.dtype}")
+        if fast and self._fast_depth is not None:
+            return self._fast_depth(r)
         # the extraction's own entry point: one definition of the maps for training and car
         return scan_depth(r, self._scan, self._camera, self._dspec, self.preprocessing.view)
 

@@ -12,8 +12,9 @@ runtime` to help on a car's CPU is switched on there, not in code. numpy + onnxr
   spinning) run the head, which runs alone after the branches; `preprocess_in_branches`:
   the runner starts the depth branch as soon as its input is made and makes the events
   input while it runs (`SteeringRunner.infer_fed`);
-- fast_events: the runner makes the event frame and its normalisation with the compiled
-  kernels of `preprocess/events_fast.py` (where numba is installed), not the numpy passes;
+- fast_preprocessing: the runner makes the depth map, the event frame and its normalisation
+  with the compiled kernels of `preprocess/depth_fast.py` and `preprocess/events_fast.py`
+  (where numba is installed) instead of the numpy passes: the same inputs;
 - spinning: whether idle worker threads spin-wait for work (lower latency on an idle CPU,
   wasted cycles on a shared one);
 - optimized_dir: where onnxruntime's fully optimised graph for this CPU is saved on first
@@ -44,8 +45,8 @@ class SessionConfig:
     spinning: bool = True
     optimized_dir: str | None = None
     head_threads: int = 0
-    preprocess_in_branches: bool = True
-    fast_events: bool = True
+    preprocess_in_branches: bool = False
+    fast_preprocessing: bool = True
 
     @classmethod
     def from_params(cls, runtime: Any, **override: Any) -> SessionConfig:
@@ -58,7 +59,7 @@ class SessionConfig:
             "optimized_dir": runtime.optimized_dir,
             "head_threads": runtime.head_threads,
             "preprocess_in_branches": runtime.preprocess_in_branches,
-            "fast_events": runtime.fast_events,
+            "fast_preprocessing": runtime.fast_preprocessing,
         }
         values.update({k: v for k, v in override.items() if v is not None})
         return cls(**values)
