@@ -150,6 +150,11 @@ class FastDepth:
         self._pts = np.empty((n, 3))
         self._beams = n
 
+    def warm_up(self, beams: int) -> None:
+        """Compile (or load from numba's cache) both kernels now, not on the first scan: a
+        scan of returns 1 m away projects points, so the splat runs too."""
+        self(np.ones(beams, np.float32))
+
     def __call__(self, ranges: np.ndarray) -> np.ndarray:
         """The stored (H', W') uint8 depth map of one scan (a new array)."""
         r = np.asarray(ranges, np.float64)

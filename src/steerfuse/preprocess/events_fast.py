@@ -178,6 +178,15 @@ class FastEvents:
             return None  # log1p of a scaled channel (the time surface): not a table of values
         return cls(spec, stats)
 
+    def warm_up(self) -> None:
+        """Compile (or load from numba's cache) the kernels for the decoders' dtypes (uint16
+        coordinates, uint8 polarity, int64 times) now, not on the first window: compiling
+        takes ~2 s the first time on a machine."""
+        one = np.zeros(1, np.uint16)
+        frame = self.frame(one, one, np.zeros(1, np.uint8), np.zeros(1, np.int64), 0, 1000)
+        if self._stats is not None:
+            self.normalised(frame)
+
     def frame(
         self,
         x: np.ndarray,

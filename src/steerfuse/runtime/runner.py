@@ -118,6 +118,11 @@ class SteeringRunner:
         self._fast_depth = (
             FastDepth.for_layout(self._scan, self._camera, self._dspec, pre.view) if fast else None
         )
+        # compiled here, not on the car's first pair (~2 s the first time, then numba's cache)
+        if self._fast is not None:
+            self._fast.warm_up()
+        if self._fast_depth is not None:
+            self._fast_depth.warm_up(pre.beams)
         self._depth_shape = pre.depth_shape
         self._events_shape = pre.events_shape
         self._output = [OUTPUT]
