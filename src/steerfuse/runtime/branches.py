@@ -135,7 +135,7 @@ class BranchedSession:
         order = sorted(
             range(len(self._branches)), key=lambda i: list(producers).index(self._branches[i][0])
         )
-        results: dict[int, Any] = {}
+        done: dict[int, Any] = {}
         pending = []
         try:
             for n, i in enumerate(order):
@@ -144,14 +144,14 @@ class BranchedSession:
                 if self._pool is not None and n < len(order) - 1:
                     pending.append((i, self._pool.submit(sess.run, tensors, feed)))
                 else:
-                    results[i] = sess.run(tensors, feed)
+                    done[i] = sess.run(tensors, feed)
         except BaseException:
             for _, p in pending:  # let them finish before the error leaves
                 p.exception()
             raise
         for i, p in pending:
-            results[i] = p.result()
-        results = [results[i] for i in range(len(self._branches))]
+            done[i] = p.result()
+        results = [done[i] for i in range(len(self._branches))]
         handed = {
             t: value
             for (_, tensors, _), values in zip(self._branches, results, strict=True)
