@@ -62,9 +62,8 @@ def test_json_figures_beside_pytorch_eager_written_and_logged(
     # no comparison of the two timings: they are measured in different blocks, and a
     # busy machine can slow either one (no timed assertions)
     assert res["end_to_end_fps"] > 0 and res["end_to_end_latency_ms_p50"] > 0
-    # the runner's way beside its pre-issue-17 way (numpy passes, serial), in the same loop;
-    # threads 1: the branches run one after the other, so nothing is started early
-    assert res["fast_preprocessing"] is True and res["preprocess_in_branches"] is False
+    # the runner's way beside its pre-issue-17 way (numpy passes), in the same loop
+    assert res["fast_preprocessing"] is True
     assert res["end_to_end_serial_fps"] > 0
     assert res["end_to_end_vs_serial"] == pytest.approx(
         res["end_to_end_fps"] / res["end_to_end_serial_fps"]

@@ -241,23 +241,20 @@ def test_metadata_that_contradicts_the_model_is_refused(workspace, runner, tmp_p
 
 
 def test_the_fast_path_predicts_what_the_numpy_path_predicts(workspace) -> None:
-    """Branch sessions, the depth branch started before the events input is made and the
-    compiled kernels against one session and the numpy passes: the same predictions (issue
-    17: within 1e-4 deg), the same stored frames and depth maps."""
+    """Branch sessions and the compiled kernels against one session and the numpy passes: the
+    same predictions (issue 17: within 1e-4 deg), the same stored frames and depth maps."""
     from steerfuse.runtime.session import SessionConfig
 
     fast = SteeringRunner(
         workspace.onnx,
-        session=SessionConfig(execution="branches", preprocess_in_branches=True),
+        session=SessionConfig(execution="branches"),
     )
     slow = SteeringRunner(
         workspace.onnx,
-        session=SessionConfig(
-            execution="sequential", fast_preprocessing=False, preprocess_in_branches=False
-        ),
+        session=SessionConfig(execution="sequential", fast_preprocessing=False),
     )
-    assert fast.fast_preprocessing and fast.fed_branches
-    assert not slow.fast_preprocessing and not slow.fed_branches
+    assert fast.fast_preprocessing and fast.session.parallel
+    assert not slow.fast_preprocessing
     t0, t1 = 3 * NS, 3 * NS + 25_000_000
     r0, r1 = corridor_scan(fast, 0.0, 1), corridor_scan(fast, 0.1, 2)
     worst = 0.0

@@ -34,18 +34,8 @@ def _events(rng, t0: int, t1: int, n: int = 300):
     )
 
 
-@pytest.mark.parametrize("fed", [False, True])
-def test_every_pair_is_the_runners_own_prediction_closed_by_the_event_stream(
-    runner, workspace, fed: bool
-) -> None:
-    """Packets of 10 ms, published 33 ms apart: a pair closes once an event past its end is in.
-    `fed`: branch sessions with the depth branch started before the events input is made."""
-    if fed:
-        from steerfuse.runtime.session import SessionConfig
-
-        config = SessionConfig(execution="branches", preprocess_in_branches=True)
-        runner = SteeringRunner(workspace.onnx, session=config)
-        assert runner.fed_branches
+def test_every_pair_is_the_runners_own_prediction_closed_by_the_event_stream(runner) -> None:
+    """Packets of 10 ms, published 33 ms apart: a pair closes once an event past its end is in."""
     rng = np.random.default_rng(0)
     core = SteeringCore(runner, horizon_s=0.05, close_on_events=True, watchdog_timeout_s=0.1)
     scans = [corridor_scan(runner, shift_m=0.1 * i, seed=i) for i in range(9)]

@@ -72,9 +72,6 @@ class RuntimeParams:
     # execution branches: intra-op threads of the head's session (0 = all cores), which runs
     # alone after the branches; its idle threads never spin (they would slow the next branches)
     head_threads: int = 0
-    # execution branches: the depth branch started before the events input is made, which
-    # then overlaps its inference (runtime/runner.py `infer_fed`)
-    preprocess_in_branches: bool = False
     # depth map, event frame and normalisation by compiled kernels (preprocess/*_fast.py)
     fast_preprocessing: bool = True
     optimized_dir: str | None = None  # cache of onnxruntime's optimised graph for this CPU

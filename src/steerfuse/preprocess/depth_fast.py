@@ -16,26 +16,20 @@ do not cover (the bird's-eye view, a tilted sensor's 14 coefficients); callers t
 
 from __future__ import annotations
 
-import importlib.util
-
 import cv2
 import numpy as np
 
-from steerfuse.preprocess.depth import PROXIMITY_MAX, CameraModel, DepthSpec, ScanGeometry
+from steerfuse.preprocess.compiled import HAS_NUMBA, Kernels, lazy_kernels
+from steerfuse.preprocess.depth import (
+    PROXIMITY_MAX,
+    CameraModel,
+    DepthSpec,
+    ScanGeometry,
+    depth_projector,
+)
 
-# numba is imported on first use (its import costs ~0.3 s to every command that only
-# imports the runtime)
-HAS_NUMBA = importlib.util.find_spec("numba") is not None
 
-_KERNELS: dict[str, object] = {}
-
-
-def _kernels() -> dict[str, object]:
-    if _KERNELS or not HAS_NUMBA:
-        return _KERNELS
-    import numba
-
-    njit = numba.njit(nogil=True, cache=True)
+def _build(njit) -> Kernels:
 
     @njit
     def points(r, cos_a, sin_a, range_min, range_max, max_range, out):
@@ -103,33 +97,31 @@ def _kernels() -> dict[str, object]:
             if code > img[row, col]:
                 img[row, col] = code
 
-    _KERNELS.update(points=points, splat=splat)
-    return _KERNELS
+    return dict(points=points, splat=splat)
+
+
+_kernels = lazy_kernels(_build)
 
 
 class FastDepth:
-    """`scan_depth` of one layout (camera view) in compiled loops and kept buffers."""
+    """`scan_depth` of one layout (camera view) in compiled loops.
+
+    The constants (beam directions, pose, field-of-view box, fold radius) are those of the
+    layout's `DepthProjector`, the very arrays `scan_depth` uses, so the maps cannot drift
+    apart; only OpenCV's rotation matrix and padded coefficients are made here."""
 
     def __init__(self, scan: ScanGeometry, camera: CameraModel, spec: DepthSpec) -> None:
         self.scan, self.camera, self.spec = scan, camera, spec
         self._k = _kernels()
-        self._RT = np.asarray(camera.R, np.float64).T
-        self._t = np.asarray(camera.t, np.float64)
+        self._proj = proj = depth_projector(scan, camera, spec, "camera")
         # the rotation cv2.projectPoints uses: its own Rodrigues of the rotation vector
-        self._rot = np.ascontiguousarray(cv2.Rodrigues(camera.rvec)[0], np.float64)
-        k = np.zeros(14)
-        d = np.asarray(camera.D, np.float64).ravel()
-        k[: len(d)] = d
-        self._coeffs = k
-        K = np.asarray(camera.K, np.float64)
+        self._rot = np.ascontiguousarray(cv2.Rodrigues(proj._rvec)[0], np.float64)
+        self._coeffs = np.zeros(14)  # OpenCV's 14, zero padded as it pads them
+        self._coeffs[: proj._D.size] = proj._D.ravel()
+        K = proj._K
         self._intr = np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2]])
-        x0, x1, y0, y1 = camera.fov_bounds
-        mx, my = spec.fov_margin * (x1 - x0), spec.fov_margin * (y1 - y0)
-        self._box = np.array([x0 - mx, x1 + mx, y0 - my, y1 + my])
-        self._fold = float(camera.fold_radius)
+        self._box = np.asarray(proj._box, np.float64)
         self._size = np.array([camera.width, camera.height], np.int64)
-        self._beams = -1
-        self._img = np.zeros((spec.height, spec.width), np.uint8)
 
     @classmethod
     def for_layout(
@@ -143,13 +135,6 @@ class FastDepth:
             return None
         return cls(scan, camera, spec)
 
-    def _directions(self, n: int) -> None:
-        # as DepthProjector: the angle of beam i, its cosine and sine
-        angles = self.scan.angle_min + self.scan.angle_increment * np.arange(n)
-        self._cos, self._sin = np.cos(angles), np.sin(angles)
-        self._pts = np.empty((n, 3))
-        self._beams = n
-
     def warm_up(self, beams: int) -> None:
         """Compile (or load from numba's cache) both kernels now, not on the first scan: a
         scan of returns 1 m away projects points, so the splat runs too."""
@@ -158,30 +143,28 @@ class FastDepth:
     def __call__(self, ranges: np.ndarray) -> np.ndarray:
         """The stored (H', W') uint8 depth map of one scan (a new array)."""
         r = np.asarray(ranges, np.float64)
-        if len(r) != self._beams:
-            self._directions(len(r))
-        s, spec, k = self.scan, self.spec, self._k
-        m = k["points"](
-            r, self._cos, self._sin, s.range_min, s.range_max, spec.max_range_m, self._pts
-        )
-        img = self._img
-        img.fill(0)
+        proj, s, spec, k = self._proj, self.scan, self.spec, self._k
+        if len(r) != proj._beams:
+            proj._directions(len(r))
+        pts = np.empty((len(r), 3))
+        m = k["points"](r, proj._cos, proj._sin, s.range_min, s.range_max, spec.max_range_m, pts)
+        img = np.zeros((spec.height, spec.width), np.uint8)
         if m:
-            p = self._pts[:m]
-            cam = p @ self._RT + self._t  # numpy's product, as DepthProjector rounds it
+            p = pts[:m]
+            cam = p @ proj._RT + proj._t  # numpy's product, as DepthProjector rounds it
             k["splat"](
                 p,
                 cam,
                 self._rot,
-                self._t,
+                proj._t,
                 self._coeffs,
                 self._intr,
                 self._box,
-                self._fold,
+                float(proj._fold),
                 spec.min_depth_m,
                 spec.max_range_m,
                 self._size,
                 spec.downscale,
                 img,
             )
-        return img.copy()
+        return img

@@ -15,28 +15,14 @@ kernels do not cover (`time_bins`); callers then keep the numpy path. numpy + nu
 
 from __future__ import annotations
 
-import importlib.util
-
 import numpy as np
 
+from steerfuse.preprocess.compiled import HAS_NUMBA, Kernels, lazy_kernels
 from steerfuse.preprocess.events import EventFrameSpec
 from steerfuse.preprocess.normalise import _MIN_STD, NormStats
 
-# numba is imported on first use (its import costs ~0.3 s to every command that only
-# imports the runtime)
-HAS_NUMBA = importlib.util.find_spec("numba") is not None
 
-_KERNELS: dict[str, object] = {}
-
-
-def _kernels() -> dict[str, object]:
-    """Compiled on first use (cached on disk by numba), so importing this costs nothing."""
-    if _KERNELS or not HAS_NUMBA:
-        return _KERNELS
-    import numba
-
-    njit = numba.njit(nogil=True, cache=True)
-
+def _build(njit) -> Kernels:
     @njit
     def accumulate(counts, last, x, y, p, t, t0, t1, col_of, row_of):
         """Counts (pixel-major, off then on) and latest relative times of the window's
@@ -129,16 +115,15 @@ def _kernels() -> dict[str, object]:
             for j in range(pixels):
                 out[c, j] = (out[c, j] - m) / s
 
-    _KERNELS.update(accumulate=accumulate, store=store, normalise=normalise)
-    return _KERNELS
+    return dict(accumulate=accumulate, store=store, normalise=normalise)
+
+
+_kernels = lazy_kernels(_build)
 
 
 class FastEvents:
-    """One window's events -> the stored frame -> the normalised input, in kept buffers.
-
-    `frame` returns a view of a buffer that the next call overwrites (copy to keep it);
-    `normalised` likewise returns the (1, C, H, W) input buffer.
-    """
+    """One window's events -> the stored frame -> the normalised input; the per-pixel
+    counts and latest times are kept between windows, the outputs are new arrays."""
 
     def __init__(self, spec: EventFrameSpec, stats: NormStats | None) -> None:
         self.spec = spec
@@ -146,7 +131,6 @@ class FastEvents:
         self._pixels = h * w
         self._counts = np.zeros(2 * self._pixels, np.int64)
         self._last = np.full(self._pixels, -1, np.int64)
-        self._frame = np.zeros((spec.channels, h, w), spec.dtype)
         f = spec.downscale
         self._col_of = np.arange(spec.width, dtype=np.int64) // f
         self._row_of = (np.arange(spec.height, dtype=np.int64) // f) * w
@@ -165,7 +149,6 @@ class FastEvents:
             self._mean = np.asarray(stats.event_mean, np.float32)
             self._std = np.asarray(stats.event_std, np.float32)
             self._window = stats.window == "nonzero"
-            self._input = np.empty((1, spec.channels, h, w), np.float32)
 
     @classmethod
     def for_spec(cls, spec: EventFrameSpec, stats: NormStats | None = None) -> FastEvents | None:
@@ -214,31 +197,32 @@ class FastEvents:
             self._col_of,
             self._row_of,
         )
-        flat = self._frame.reshape(spec.channels, self._pixels)
+        shape = (spec.channels, spec.out_height, spec.out_width)
         if self.n_events == 0:
-            flat.fill(0)
             self.saturated = 0
-            return self._frame
+            return np.zeros(shape, spec.dtype)
+        out = np.empty(shape, spec.dtype)  # `store` writes every value
         scale = np.float32((spec.max_value - 1) / (t1 - t0))
         self.saturated = k["store"](
             self._counts,
             self._last,
-            flat,
+            out.reshape(spec.channels, self._pixels),
             spec.max_value,
             scale,
             spec.representation == "counts_time",
         )
-        return self._frame
+        return out
 
     def normalised(self, frame: np.ndarray) -> np.ndarray:
         """`normalise_events(frame_to_float(frame), stats)[None]` of a stored frame."""
         if self._stats is None:
             raise ValueError("FastEvents was made without normalisation statistics")
-        c = self.spec.channels
-        frame = np.ascontiguousarray(frame).reshape(c, self._pixels)
+        spec = self.spec
+        c = spec.channels
+        out = np.empty((1, c, spec.out_height, spec.out_width), np.float32)  # all written
         self._k["normalise"](
-            frame,
-            self._input.reshape(c, self._pixels),
+            np.ascontiguousarray(frame).reshape(c, self._pixels),
+            out.reshape(c, self._pixels),
             self._log_lut,
             self._is_log,
             self._window,
@@ -247,4 +231,4 @@ class FastEvents:
             self._std,
             _MIN_STD,
         )
-        return self._input
+        return out

@@ -8,8 +8,7 @@ the runner's preprocessing (numpy + onnxruntime only; the PyTorch comparison liv
   hits both alike;
 - end to end: what the car does per scan: the new scan's depth map, the event frame of the
   window, normalisation and inference (the previous scan's depth map is kept from before),
-  the runner's way (`infer_fed`: with branch sessions each input is made on its branch's
-  thread, the compiled kernels); beside it, interleaved, the same work as the runner
+  the runner's way (the compiled kernels, every input first, then the model); beside it, interleaved, the same work as the runner
   did before issue 17 (the numpy passes, every input first, then the model);
   each step's time is the latency from the scan's arrival to the steering (p50, p99, and
   the share of scans slower than the scan period);
@@ -156,11 +155,11 @@ def benchmark(
     def checks() -> None:
         runner.feed(depth, events)
 
-    def car_step() -> None:  # the runner's way (`infer_fed`: each input on its branch)
-        runner.infer_fed(
-            lambda: runner.depth_input(depth_a, runner.depth_map(scan_b)),
-            lambda: runner.events_input(runner.event_frame(x, y, p, t, 0, WINDOW_NS)),
-        )
+    def car_step() -> None:  # the runner's way (`predict` with the previous depth map kept)
+        d = runner.depth_map(scan_b)
+        f = runner.event_frame(x, y, p, t, 0, WINDOW_NS)
+        dd, ee = runner.model_inputs(depth_a, d, f)
+        runner.infer(dd, ee)
 
     def serial_step() -> None:  # the runner before issue 17: numpy, every input first
         d = runner.depth_map(scan_b, fast=False)
@@ -241,7 +240,6 @@ def benchmark(
         "end_to_end_fps": e2e_fps,
         # the same pairs the runner's way before issue 17 (numpy passes, every input before
         # the model), interleaved in the same loop
-        "preprocess_in_branches": runner.fed_branches,
         "end_to_end_serial_fps": 1e3 / serial["mean"],
         "end_to_end_vs_serial": serial["mean"] / e2e["mean"],
         "end_to_end_latency_ms_p50": e2e["p50"],

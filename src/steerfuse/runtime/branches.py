@@ -16,11 +16,9 @@ run in parallel and keeps one session. numpy + onnxruntime + onnx (no torch).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import onnxruntime as ort
@@ -120,41 +118,16 @@ class BranchedSession:
 
     def run(self, output_names, input_feed, run_options=None) -> list[np.ndarray]:
         """Like `InferenceSession.run` on the whole graph (the outputs it was cut for)."""
-        return self.run_fed(output_names, {name: (lambda v=v: v) for name, v in input_feed.items()})
-
-    def run_fed(
-        self, output_names, producers: Mapping[str, Callable[[], np.ndarray]]
-    ) -> list[np.ndarray]:
-        """`run` with each branch's input made by `producers[name]()`, one after the other on
-        the caller's thread (in the mapping's order), each branch started on a worker as soon
-        as its input is ready and the last one run on the caller: the first branch's
-        inference overlaps the next input's preprocessing (`SteeringRunner.infer_fed`). The
-        producers stay on one thread: two Python-heavy producers on two threads pass the GIL
-        back and forth at every numpy call. A producer's exception is raised after the
-        branches already started have finished (none is left running on shared buffers)."""
-        order = sorted(
-            range(len(self._branches)), key=lambda i: list(producers).index(self._branches[i][0])
-        )
-        done: dict[int, Any] = {}
-        pending = []
-        try:
-            for n, i in enumerate(order):
-                name, tensors, sess = self._branches[i]
-                feed = {name: producers[name]()}
-                if self._pool is not None and n < len(order) - 1:
-                    pending.append((i, self._pool.submit(sess.run, tensors, feed)))
-                else:
-                    done[i] = sess.run(tensors, feed)
-        except BaseException:
-            for _, p in pending:  # let them finish before the error leaves
-                p.exception()
-            raise
-        for i, p in pending:
-            done[i] = p.result()
-        results = [done[i] for i in range(len(self._branches))]
+        jobs = [(tensors, sess, {name: input_feed[name]}) for name, tensors, sess in self._branches]
+        if self._pool is None:
+            results = [sess.run(tensors, f) for tensors, sess, f in jobs]
+        else:
+            pending = [self._pool.submit(sess.run, tensors, f) for tensors, sess, f in jobs[1:]]
+            first = jobs[0][1].run(jobs[0][0], jobs[0][2])
+            results = [first, *(p.result() for p in pending)]
         handed = {
             t: value
-            for (_, tensors, _), values in zip(self._branches, results, strict=True)
+            for (tensors, _, _), values in zip(jobs, results, strict=True)
             for t, value in zip(tensors, values, strict=True)
         }
         by_name = dict(zip(self.cut.outputs, self._head.run(None, handed), strict=True))

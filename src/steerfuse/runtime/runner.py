@@ -10,7 +10,6 @@ data fails as one clear `SteerfuseError` rather than deep inside onnxruntime.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -186,40 +185,6 @@ class SteeringRunner:
         the compiled kernels."""
         return self._fast is not None or self._fast_depth is not None
 
-    @property
-    def fed_branches(self) -> bool:
-        """Whether `infer_fed` starts the first branch before the second input is made."""
-        run_fed = getattr(self.session, "run_fed", None)
-        return (
-            run_fed is not None
-            and self.session.parallel
-            and self.session_config.preprocess_in_branches
-        )
-
-    def infer_fed(
-        self, depth: Callable[[], np.ndarray], events: Callable[[], np.ndarray]
-    ) -> np.ndarray:
-        """`infer(depth(), events())` for one pair (batch 1), the same predictions; with branch
-        sessions (`preprocess_in_branches`) the depth branch starts on its worker as soon as
-        `depth()` returned, and `events()` is made while it runs (`BranchedSession.run_fed`)."""
-        if not self.fed_branches:
-            return self.infer(depth(), events())
-
-        def one(name: str, make: Callable[[], np.ndarray], shape: tuple[int, int, int]):
-            def produce() -> np.ndarray:
-                array = self._check_tensor(name, make(), shape)
-                if array.shape[0] != 1:
-                    raise SteerfuseError(f"{name} holds {array.shape[0]} samples, infer_fed one")
-                return array
-
-            return produce
-
-        producers = {
-            INPUT_DEPTH: one("depth", depth, self._depth_shape),
-            INPUT_EVENTS: one("events", events, self._events_shape),
-        }
-        return self.session.run_fed(self._output, producers)[0]
-
     # -- preprocessing ----------------------------------------------------------------------
     def depth_map(self, ranges: Any, *, fast: bool = True) -> np.ndarray:
         """The stored (uint8 proximity) depth map of one scan; NaN/inf ranges mean no return.
@@ -262,7 +227,7 @@ class SteeringRunner:
                 f"the event window must end after it starts ({t_start_ns} .. {t_end_ns} ns)"
             )
         if fast and self._fast is not None:
-            return self._fast.frame(x, y, polarity, t_ns, t_start_ns, t_end_ns).copy()
+            return self._fast.frame(x, y, polarity, t_ns, t_start_ns, t_end_ns)
         if self._acc is None:
             self._acc = EventAccumulator(self._spec, int(t_start_ns), int(t_end_ns))
         else:
@@ -279,25 +244,17 @@ class SteeringRunner:
         *,
         fast: bool = True,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Stored depth maps of scans k, k+1 and the stored frame -> normalised batch of one."""
-        return self.depth_input(depth_prev, depth_curr), self.events_input(frame, fast=fast)
-
-    def depth_input(self, depth_prev: np.ndarray, depth_curr: np.ndarray) -> np.ndarray:
-        """The normalised depth input (1, 2, H, W) of scans k, k+1 (`normalise_pair`'s depth)."""
-        depth = depth_to_float(np.stack([depth_prev, depth_curr]))
-        return normalise_depth(depth, self._stats)[None]
-
-    def events_input(self, frame: np.ndarray, *, fast: bool = True) -> np.ndarray:
-        """The normalised events input (1, C, H, W) of a stored frame (`normalise_pair`'s;
-        `fast`: by the compiled kernel where the runner has one)."""
+        """Stored depth maps of scans k, k+1 and the stored frame -> normalised batch of one
+        (`normalise_pair`; `fast`: the events by the compiled kernel where the runner has one)."""
+        depth = normalise_depth(depth_to_float(np.stack([depth_prev, depth_curr])), self._stats)
         if (
             fast
             and self._fast is not None
             and frame.shape == self._events_shape
             and frame.dtype == self._spec.dtype
         ):
-            return self._fast.normalised(frame).copy()
-        return normalise_events(frame_to_float(frame, self._spec), self._stats)[None]
+            return depth[None], self._fast.normalised(frame)
+        return depth[None], normalise_events(frame_to_float(frame, self._spec), self._stats)[None]
 
     def predict(
         self,
@@ -312,9 +269,8 @@ class SteeringRunner:
     ) -> float:
         """Steering (degrees, positive = left) at scan k+1 from scans k, k+1 and the raw events
         between their stamps (t_start_ns = stamp of scan k, t_end_ns = stamp of scan k+1)."""
-        x, y, polarity, t_ns = check_events(x, y, polarity, t_ns)  # before any thread starts
-        out = self.infer_fed(
-            lambda: self.depth_input(self.depth_map(ranges_prev), self.depth_map(ranges_curr)),
-            lambda: self.events_input(self.event_frame(x, y, polarity, t_ns, t_start_ns, t_end_ns)),
+        frame = self.event_frame(x, y, polarity, t_ns, t_start_ns, t_end_ns)
+        depth, events = self.model_inputs(
+            self.depth_map(ranges_prev), self.depth_map(ranges_curr), frame
         )
-        return float(out[0])
+        return float(self.infer(depth, events)[0])

@@ -9,9 +9,7 @@ runtime` to help on a car's CPU is switched on there, not in code. numpy + onnxr
   executor); `branches` cuts the graph into one single-threaded session per encoder branch
   and the head, and runs the branches on their own threads at once (`runtime/branches.py`;
   `threads: 1` runs them one after the other); `head_threads` threads (0 = all cores, never
-  spinning) run the head, which runs alone after the branches; `preprocess_in_branches`:
-  the runner starts the depth branch as soon as its input is made and makes the events
-  input while it runs (`SteeringRunner.infer_fed`);
+  spinning) run the head, which runs alone after the branches;
 - fast_preprocessing: the runner makes the depth map, the event frame and its normalisation
   with the compiled kernels of `preprocess/depth_fast.py` and `preprocess/events_fast.py`
   (where numba is installed) instead of the numpy passes: the same inputs;
@@ -45,7 +43,6 @@ class SessionConfig:
     spinning: bool = True
     optimized_dir: str | None = None
     head_threads: int = 0
-    preprocess_in_branches: bool = False
     fast_preprocessing: bool = True
 
     @classmethod
@@ -58,7 +55,6 @@ class SessionConfig:
             "spinning": runtime.spinning,
             "optimized_dir": runtime.optimized_dir,
             "head_threads": runtime.head_threads,
-            "preprocess_in_branches": runtime.preprocess_in_branches,
             "fast_preprocessing": runtime.fast_preprocessing,
         }
         values.update({k: v for k, v in override.items() if v is not None})

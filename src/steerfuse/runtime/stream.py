@@ -45,9 +45,7 @@ class Command:
     scan_arrival_ns: int | None = None  # when that scan arrived (caller's clock)
     events: int = 0  # events in the window
     compute_ms: float = 0.0  # depth map of the second scan + normalisation + inference
-    # onnxruntime alone; with inputs made in the branches (`infer_fed`) it includes their
-    # normalisation, which then runs beside the other branch's inference
-    model_ms: float = 0.0
+    model_ms: float = 0.0  # onnxruntime alone
     reason: str = ""  # why a stop, e.g. "no scan for 0.12 s"
     first: bool = False  # first stop of a stall (say it once)
 
@@ -194,19 +192,10 @@ class SteeringCore:
     # -- output -----------------------------------------------------------------------------
     def _predict(self, pair: Pair) -> Command:
         s0, s1 = pair.first, pair.second
-        runner = self.runner
         a = time.perf_counter()
-        if runner.fed_branches:  # each input normalised on its branch's thread (infer_fed)
-            b = a
-            out = runner.infer_fed(
-                lambda: runner.depth_input(s0.depth, s1.depth),
-                lambda: runner.events_input(pair.frame),
-            )
-        else:
-            d, e = runner.model_inputs(s0.depth, s1.depth, pair.frame)
-            b = time.perf_counter()
-            out = runner.infer(d, e)
-        deg = float(out[0])
+        d, e = self.runner.model_inputs(s0.depth, s1.depth, pair.frame)
+        b = time.perf_counter()
+        deg = float(self.runner.infer(d, e)[0])
         c = time.perf_counter()
         return Command(
             "steer",
