@@ -213,15 +213,17 @@ class EventAccumulator:
         if len(t_ns) == 0:
             return 0
         mask = in_bounds(x, y, self.spec)
-        if mask is None and int(t_ns.min()) >= self.t_start_ns and int(t_ns.max()) < self.t_end_ns:
-            # nothing to drop (a packet of the window, on the sensor): two reductions instead
-            # of a mask and four boolean copies (170 of 455 us for 50,000 events)
-            self.add_indexed(event_index(x, y, polarity, self.spec), t_ns)
-            return len(t_ns)
-        keep = (t_ns >= self.t_start_ns) & (t_ns < self.t_end_ns)
-        if mask is not None:
-            keep &= mask
-        x, y, polarity, t_ns = x[keep], y[keep], polarity[keep], t_ns[keep]
+        # nothing to drop (a packet of the window, on the sensor) is found by two reductions,
+        # not a mask and four boolean copies (170 of 455 us for 50,000 events)
+        if (
+            mask is not None
+            or int(t_ns.min()) < self.t_start_ns
+            or int(t_ns.max()) >= self.t_end_ns
+        ):
+            keep = (t_ns >= self.t_start_ns) & (t_ns < self.t_end_ns)
+            if mask is not None:
+                keep &= mask
+            x, y, polarity, t_ns = x[keep], y[keep], polarity[keep], t_ns[keep]
         self.add_indexed(event_index(x, y, polarity, self.spec), t_ns)
         return len(t_ns)
 

@@ -4,8 +4,8 @@ The numpy path (`EventAccumulator`, `normalise_events`) is a dozen vectorised pa
 events and the frame, each with its temporaries; right after an inference has streamed the
 model's weights through the caches, those passes ran 1.6 ms for one pair of 50,000 events
 (issue 17). Here the window's events are filtered, binned, counted and time-stamped in one
-loop, and the stored frame is normalised in two passes, into buffers kept between calls;
-the loops release the GIL. They are the numpy path's arithmetic, operation for operation:
+loop into per-pixel counts kept between windows, and the stored frame is normalised in two
+passes; the loops release the GIL. They are the numpy path's arithmetic, operation for operation:
 the same stored frame bit for bit (tests/preprocess/test_pre_events_fast.py), and the same
 normalised input up to the float64 summation order of the per-window statistics.
 

@@ -8,8 +8,8 @@ the runner's preprocessing (numpy + onnxruntime only; the PyTorch comparison liv
   hits both alike;
 - end to end: what the car does per scan: the new scan's depth map, the event frame of the
   window, normalisation and inference (the previous scan's depth map is kept from before),
-  the runner's way (the compiled kernels, every input first, then the model); beside it, interleaved, the same work as the runner
-  did before issue 17 (the numpy passes, every input first, then the model);
+  the runner's way (the compiled kernels, every input first, then the model); beside it,
+  interleaved, the same work as the runner did before issue 17 (the numpy passes);
   each step's time is the latency from the scan's arrival to the steering (p50, p99, and
   the share of scans slower than the scan period);
 - baselines, interleaved with the configured session: a plain onnxruntime session (default
@@ -193,15 +193,19 @@ def benchmark(
         d = runner.depth_map(scan_b)
         return runner.model_inputs(depth_a, d, runner.event_frame(x, y, p, t, 0, WINDOW_NS))
 
-    depth_s, frame_s, norm_s, frame_np, norm_np, depth_np = [], [], [], [], [], []
     overlap_fps = overlapped_fps(runner, prepare, repetitions) if overlap else None
-    for _ in range(repetitions):  # the preprocessing steps on their own
-        depth_s.append(_timed(lambda: runner.depth_map(scan_b)))
-        frame_s.append(_timed(lambda: runner.event_frame(x, y, p, t, 0, WINDOW_NS)))
-        norm_s.append(_timed(lambda: runner.model_inputs(depth_a, depth_a, frame)))
-        frame_np.append(_timed(lambda: runner.event_frame(x, y, p, t, 0, WINDOW_NS, fast=False)))
-        depth_np.append(_timed(lambda: runner.depth_map(scan_b, fast=False)))
-        norm_np.append(_timed(lambda: runner.model_inputs(depth_a, depth_a, frame, fast=False)))
+    step_fns: dict[str, Callable[[bool], Any]] = {
+        "depth_map": lambda fast: runner.depth_map(scan_b, fast=fast),
+        "event_frame": lambda fast: runner.event_frame(x, y, p, t, 0, WINDOW_NS, fast=fast),
+        "normalise": lambda fast: runner.model_inputs(depth_a, depth_a, frame, fast=fast),
+    }
+    # the preprocessing steps on their own, the runner's way (fast) and the numpy passes
+    step_s: dict[tuple[str, bool], list[float]] = {
+        (k, f): [] for k in step_fns for f in (True, False)
+    }
+    for _ in range(repetitions):
+        for (k, fast), s in step_s.items():
+            s.append(_timed(lambda k=k, fast=fast: step_fns[k](fast)))
 
     model, wrapper, e2e = _ms(bare_s), _ms(runner_s), _ms(e2e_s)
     serial = _ms(samples["end_to_end_serial"])
@@ -212,11 +216,7 @@ def benchmark(
     ratio = e2e_fps / alone[reference]
     period_ms = WINDOW_NS / 1e6
     overhead_ms = _ms(checks_s)["p50"]
-    steps = {
-        "depth_map": _ms(depth_s)["p50"],
-        "event_frame": _ms(frame_s)["p50"],
-        "normalise": _ms(norm_s)["p50"],
-    }
+    steps = {k: _ms(step_s[k, True])["p50"] for k in step_fns}
     info = machine()
     info["load_average_1min_before"] = load_before
     return {
@@ -261,11 +261,7 @@ def benchmark(
         "preprocess_ms_p50": steps,
         # the numpy passes of the same steps (runtime.fast_preprocessing: false; the serial
         # end to end)
-        "preprocess_numpy_ms_p50": {
-            "depth_map": _ms(depth_np)["p50"],
-            "event_frame": _ms(frame_np)["p50"],
-            "normalise": _ms(norm_np)["p50"],
-        },
+        "preprocess_numpy_ms_p50": {k: _ms(step_s[k, False])["p50"] for k in step_fns},
         "fast_preprocessing": runner.fast_preprocessing,
         "events_per_window": events_per_window,
         "target_fps": target_fps,
