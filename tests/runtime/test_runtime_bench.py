@@ -69,6 +69,16 @@ def test_json_figures_beside_pytorch_eager_written_and_logged(
         res["end_to_end_fps"] / res["end_to_end_serial_fps"]
     )
     assert set(res["preprocess_numpy_ms_p50"]) == {"depth_map", "event_frame", "normalise"}
+    # the blocked-layout graph (runtime.blocked_layout): EfficientNet-B0's 16 SE blocks per
+    # encoder rewritten, timed beside the file's own graph in the same branch sessions
+    assert res["session"]["blocked_layout"] is True
+    layout = res["blocked_layout"]
+    assert layout["broadcast_scales"] == 32 and layout["pools"] >= 32 and layout["padded_convs"] > 0
+    assert res["unblocked_fps"] > 0
+    assert res["model_vs_unblocked"] == pytest.approx(res["fps"] / res["unblocked_fps"])
+    # far from its training data this barely trained network amplifies float rounding into
+    # degrees; the blocked graph's accuracy is tested on real pairs (test_runtime_runner.py)
+    assert 0 <= res["prediction_diff_vs_plain_deg"] < float("inf")
     assert res["torch_eager_fps"] > 0 and res["torch_eager_model"].startswith("checkpoint")
     assert res["ort_vs_torch_eager"] == pytest.approx(res["fps"] / res["torch_eager_fps"])
     assert 0 <= res["runner_overhead_ratio"] < 1
@@ -102,6 +112,7 @@ def test_text_output_and_the_int8_model(workspace, capsys) -> None:
         and "per scan     latency p50" in text
         and "the baseline_plain model alone" in text
         and "sweep        no_spinning" in text
+        and "layout       blocked-layout graph (" in text
     )
 
 

@@ -242,7 +242,10 @@ def test_metadata_that_contradicts_the_model_is_refused(workspace, runner, tmp_p
 
 def test_the_fast_path_predicts_what_the_numpy_path_predicts(workspace) -> None:
     """Branch sessions and the compiled kernels against one session and the numpy passes: the
-    same predictions (issue 17: within 1e-4 deg), the same stored frames and depth maps."""
+    same predictions (issue 17: within 1e-4 deg), the same stored frames and depth maps. The
+    branches are cut from the file's graph as it is: far from its training data this barely
+    trained network turns any change of float summation order into degrees (the blocked
+    layout's graph is held to float rounding on real pairs below)."""
     from steerfuse.runtime.session import SessionConfig
 
     fast = SteeringRunner(
@@ -271,3 +274,33 @@ def test_the_fast_path_predicts_what_the_numpy_path_predicts(workspace) -> None:
     # a bad window fails the same way on either path
     with pytest.raises(SteerfuseError, match="must end after it starts"):
         fast.predict(r0, r1, x, y, p, t, t1, t0)
+
+
+def test_the_blocked_layout_graph_steers_within_float_rounding(workspace) -> None:
+    """The car's default session (branches cut from the blocked-layout graph) on the test
+    split's pairs: it differs from a plain session of the file by no more than onnxruntime's
+    own graph optimisations do (both only reorder float sums; on this barely trained network
+    both reach ~1e-3 deg, on the default pipeline's trained rows the rewrite stays below
+    3e-5 deg: README)."""
+    from steerfuse.data import open_dataset
+    from steerfuse.export.variant import _normalised
+    from steerfuse.runtime.session import SessionConfig
+
+    plain = SteeringRunner(workspace.onnx)
+    config = SessionConfig(execution="branches", blocked_layout=True)
+    car = SteeringRunner(workspace.onnx, session=config)
+    assert car.session.rewrites.broadcast_scales == 32  # EfficientNet-B0: 16 SE blocks a branch
+    ds = open_dataset(workspace.dataset, "test")
+    depth, events = _normalised(ds, list(range(len(ds))), plain.preprocessing.stats)
+    options = ort.SessionOptions()
+    options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_DISABLE_ALL
+    unoptimised = ort.InferenceSession(
+        str(workspace.onnx), options, providers=["CPUExecutionProvider"]
+    )
+    want = plain.infer(depth, events)
+    rounding = float(np.abs(want - unoptimised.run(None, plain.feed(depth, events))[0]).max())
+    got = car.infer(depth, events)  # a batch: one pair after another through batch-1 parts
+    assert got.shape == want.shape == (len(ds),)
+    assert float(np.abs(got - want).max()) <= 2 * max(rounding, 1e-5)
+    one = np.array([car.infer(depth[i], events[i])[0] for i in range(3)])
+    np.testing.assert_array_equal(one, got[:3])

@@ -43,9 +43,14 @@ def test_from_params_reads_the_runtime_section(workspace, tmp_path: Path) -> Non
     pfile.write_text(
         f"extends: {workspace.params_file}\nruntime:\n  spinning: false\n  execution: parallel\n"
         f"  inter_threads: 2\n  optimized_dir: {tmp_path / 'opt'}\n  head_threads: 0\n"
+        "  blocked_layout: false\n"
     )
     config = SessionConfig.from_params(load_params(pfile).runtime, threads=1)
     assert config == SessionConfig(1, 2, "parallel", False, str(tmp_path / "opt"), 0)
+    # the params' default asks for the blocked-layout graph; a plain SessionConfig does not
+    (tmp_path / "default.yaml").write_text(f"extends: {workspace.params_file}\n")
+    default = SessionConfig.from_params(load_params(tmp_path / "default.yaml").runtime)
+    assert default.blocked_layout and not SessionConfig().blocked_layout
 
 
 def test_an_optimised_graph_is_saved_once_then_loaded_unchanged(workspace, tmp_path) -> None:

@@ -175,6 +175,14 @@ def run(args: argparse.Namespace) -> int:
         f"plain        model alone {res['plain_fps']:.1f} FPS ({base}end to end "
         f"{res['end_to_end_vs_plain_model']:.2f}x the {res['vs']} model alone)"
     )
+    if res.get("unblocked_fps"):
+        n = res["blocked_layout"]
+        lines.append(
+            f"layout       blocked-layout graph ({n['pools']} pools, {n['padded_convs']} padded "
+            f"convs, {n['broadcast_scales']} broadcast scales): {res['model_vs_unblocked']:.2f}x "
+            f"the file's graph ({res['unblocked_fps']:.1f} FPS model alone); |diff| vs plain "
+            f"{res['prediction_diff_vs_plain_deg']:.1e} of {res['prediction_plain_deg']:.4g} deg"
+        )
     for name, value in res["sweep_fps"].items():
         lines.append(f"sweep        {name} {value:.1f} FPS model alone")
     if res.get("overlap_fps"):

@@ -72,6 +72,9 @@ class RuntimeParams:
     # execution branches: intra-op threads of the head's session (0 = all cores), which runs
     # alone after the branches; its idle threads never spin (they would slow the next branches)
     head_threads: int = 0
+    # execution branches: the parts cut from the batch-1 graph rewritten so that onnxruntime's
+    # blocked (NCHWc) layout spans the SE blocks (runtime/layout.py)
+    blocked_layout: bool = True
     # depth map, event frame and normalisation by compiled kernels (preprocess/*_fast.py)
     fast_preprocessing: bool = True
     optimized_dir: str | None = None  # cache of onnxruntime's optimised graph for this CPU

@@ -9,12 +9,14 @@ the runner's preprocessing (numpy + onnxruntime only; the PyTorch comparison liv
 - end to end: what the car does per scan: the new scan's depth map, the event frame of the
   window, normalisation and inference (the previous scan's depth map is kept from before),
   the runner's way (the compiled kernels, every input first, then the model); beside it,
-  interleaved, the same work as the runner did before issue 17 (the numpy passes);
+  interleaved, the same work as the runner did before issue 17 (the numpy passes, the
+  branch sessions of the file's graph as it is);
   each step's time is the latency from the scan's arrival to the steering (p50, p99, and
   the share of scans slower than the scan period);
-- baselines, interleaved with the configured session: a plain onnxruntime session (default
-  options) of the same file and, given one, of a baseline file (e.g. the export before
-  branch merging); `pass` is end to end >= `target_fps`, or, on a slower CPU, end to end >=
+- baselines, interleaved with the configured session: the runner's branch sessions without
+  the blocked-layout graph (`runtime/layout.py`) where the runner uses it, a plain
+  onnxruntime session (default options) of the same file and, given one, of a baseline
+  file (e.g. the export before branch merging); `pass` is end to end >= `target_fps`, or, on a slower CPU, end to end >=
   `target_ratio` x the baseline's plain model alone;
 - a sweep (optional): further session options (`SWEEP`), model alone, interleaved too, and
   the throughput with preprocessing overlapped with inference (`overlap.py`).
@@ -37,7 +39,7 @@ import os
 import platform
 import time
 from collections.abc import Callable
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from typing import Any
 
 import numpy as np
@@ -134,6 +136,10 @@ def benchmark(
     load_before = machine()["load_average_1min"]
     # plain onnxruntime (default options) of this file and of the baseline file
     others = {"plain": open_session(runner.path, config=SessionConfig(threads=threads))}
+    rewrites = getattr(runner.session, "rewrites", None)
+    if rewrites is not None:  # the same branch sessions, cut from the file's graph as it is
+        unblocked = replace(runner.session_config, blocked_layout=False)
+        others["unblocked"] = open_session(runner.path, config=unblocked)
     if baseline is not None:
         others["baseline_plain"] = open_session(baseline, config=SessionConfig(threads=threads))
     if sweep:
@@ -145,6 +151,12 @@ def benchmark(
     depth, events = runner.model_inputs(depth_a, runner.depth_map(scan_b), frame)
     session = runner.session
     feed = {INPUT_DEPTH: depth, INPUT_EVENTS: events}
+
+    # the runner's graph against the file's in a plain session, on the benchmark's pair (a
+    # synthetic one, far from any training data: the steering it gets can be thousands of
+    # degrees, so the difference is reported beside that steering)
+    plain_deg = float(others["plain"].run([OUTPUT], feed)[0][0])
+    diff_vs_plain = abs(float(session.run([OUTPUT], feed)[0][0]) - plain_deg)
 
     def bare() -> None:
         session.run([OUTPUT], feed)
@@ -161,11 +173,13 @@ def benchmark(
         dd, ee = runner.model_inputs(depth_a, d, f)
         runner.infer(dd, ee)
 
-    def serial_step() -> None:  # the runner before issue 17: numpy, every input first
-        d = runner.depth_map(scan_b, fast=False)
+    previous = others.get("unblocked", session)
+
+    def serial_step() -> None:  # the runner before issue 17: numpy, every input first, the
+        d = runner.depth_map(scan_b, fast=False)  # file's graph as it is
         f = runner.event_frame(x, y, p, t, 0, WINDOW_NS, fast=False)
         dd, ee = runner.model_inputs(depth_a, d, f, fast=False)
-        runner.infer(dd, ee)
+        previous.run([OUTPUT], runner.feed(dd, ee))
 
     def run_other(s: Any) -> Callable[[], Any]:
         return lambda: s.run([OUTPUT], feed)
@@ -250,6 +264,13 @@ def benchmark(
         "over_period_share": float(np.mean(np.asarray(e2e_s) * 1e3 > period_ms)),
         "session": asdict(runner.session_config),
         "plain_fps": alone["plain"],
+        "prediction_diff_vs_plain_deg": diff_vs_plain,
+        "prediction_plain_deg": plain_deg,
+        # the blocked-layout graph's rewrites (None: not used), and the same branch sessions
+        # without it, model alone
+        "blocked_layout": None if rewrites is None else asdict(rewrites),
+        "unblocked_fps": alone.get("unblocked"),
+        "model_vs_unblocked": fps / alone["unblocked"] if "unblocked" in alone else None,
         "baseline": baseline,
         "baseline_plain_fps": alone.get("baseline_plain"),
         "sweep_fps": {k: alone[k] for k in SWEEP if k in alone},

@@ -5,8 +5,10 @@ thread barely helps any of them (measured on 2 cores: `ours` 6.4 ms with two thr
 ms with one). The two encoders, though, are independent until the fusion block. Here the
 exported graph is cut where the branches meet: the part that reads only `depth`, the part
 that reads only `events` (one single-threaded session each, run concurrently: onnxruntime
-releases the GIL) and the head that combines them. The arithmetic is the graph's own, node
-for node, so the predictions are the one-session predictions.
+releases the GIL) and the head that combines them. Cut from the file's graph, the arithmetic
+is the graph's own, node for node, so the predictions are the one-session predictions; cut
+from the batch-1 graph of `layout.blocked_layout_graph` (`runtime.blocked_layout`), they are
+those up to float summation order.
 
 The cut is found from the graph alone (which nodes each input reaches), so every export
 with separate branches is cut the same way; a graph whose inputs meet at once (the merged
@@ -19,9 +21,13 @@ from __future__ import annotations
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import onnxruntime as ort
+
+if TYPE_CHECKING:
+    from steerfuse.runtime.layout import Rewrites
 
 
 @dataclass(frozen=True)
@@ -87,6 +93,7 @@ class BranchedSession:
         options: ort.SessionOptions,
         parallel: bool,
         head_options: ort.SessionOptions | None = None,
+        rewrites: Rewrites | None = None,
     ) -> None:
         def session(
             inputs: list[str], outputs: list[str], opts: ort.SessionOptions = options
@@ -96,6 +103,9 @@ class BranchedSession:
             )
 
         self.whole, self.cut = whole, cut
+        # the parts' graph was rewritten for the blocked layout (`layout.Rewrites`): batch 1
+        self.rewrites = rewrites
+        self.batch_one = rewrites is not None
         self._branches = [
             (name, tensors, session([name], tensors)) for name, tensors in cut.branches.items()
         ]
@@ -118,6 +128,16 @@ class BranchedSession:
 
     def run(self, output_names, input_feed, run_options=None) -> list[np.ndarray]:
         """Like `InferenceSession.run` on the whole graph (the outputs it was cut for)."""
+        n = len(next(iter(input_feed.values())))
+        if self.batch_one and n != 1:  # one sample after another through the batch-1 parts
+            runs = [
+                self._run(output_names, {k: v[i : i + 1] for k, v in input_feed.items()})
+                for i in range(n)
+            ]
+            return [np.concatenate(parts) for parts in zip(*runs, strict=True)]
+        return self._run(output_names, input_feed)
+
+    def _run(self, output_names, input_feed) -> list[np.ndarray]:
         jobs = [(tensors, sess, {name: input_feed[name]}) for name, tensors, sess in self._branches]
         if self._pool is None:
             results = [sess.run(tensors, f) for tensors, sess, f in jobs]
@@ -139,14 +159,24 @@ def open_branches(
     options: ort.SessionOptions,
     parallel: bool,
     head_options: ort.SessionOptions | None = None,
+    blocked_layout: bool = False,
 ) -> BranchedSession | None:
-    """The branch sessions of the model at `path`, or None when its graph has no cut."""
+    """The branch sessions of the model at `path`, or None when its graph has no cut.
+
+    `blocked_layout`: the parts are cut from `layout.blocked_layout_graph` (batch 1)."""
     import onnx
 
     # the types and shapes of the tensors at the cut (the exporter writes most, not all)
     model = onnx.shape_inference.infer_shapes(onnx.load(str(path)))
+    if find_cut(model) is None:
+        return None
+    rewrites = None
+    if blocked_layout:
+        from steerfuse.runtime.layout import blocked_layout_graph
+
+        model, rewrites = blocked_layout_graph(model)
     cut = find_cut(model)
     if cut is None:
         return None
     whole = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
-    return BranchedSession(whole, model, cut, options, parallel, head_options)
+    return BranchedSession(whole, model, cut, options, parallel, head_options, rewrites)

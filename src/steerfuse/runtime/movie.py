@@ -30,6 +30,7 @@ from steerfuse.preprocess.depth import project_points, scan_points
 from steerfuse.progress import Progress
 from steerfuse.runtime.replay import replay_bag
 from steerfuse.runtime.runner import SteeringRunner
+from steerfuse.runtime.session import SessionConfig
 
 RECORDED_BGR = (255, 255, 255)
 # one colour per model side by side (BGR): orange, cyan, magenta, yellow
@@ -311,7 +312,9 @@ def make_movie(
         raise SteerfuseError("is a folder, not a file", file=str(out))
     tracks: list[Track] = []
     for model in models:
-        runner = SteeringRunner(model, threads=threads)
+        # the car's session (`runtime:`), as `steerfuse run` uses: the same predictions
+        session = SessionConfig.from_params(params.runtime, threads=threads)
+        runner = SteeringRunner(model, session=session)
         with Progress(
             f"movie {_name(Path(model))}", None, unit="pairs predicted", mode=progress
         ) as bar:

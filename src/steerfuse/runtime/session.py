@@ -9,7 +9,9 @@ runtime` to help on a car's CPU is switched on there, not in code. numpy + onnxr
   executor); `branches` cuts the graph into one single-threaded session per encoder branch
   and the head, and runs the branches on their own threads at once (`runtime/branches.py`;
   `threads: 1` runs them one after the other); `head_threads` threads (0 = all cores, never
-  spinning) run the head, which runs alone after the branches;
+  spinning) run the head, which runs alone after the branches; with `blocked_layout` the
+  parts are cut from the batch-1 graph of `runtime/layout.py`, whose SE blocks stay in
+  onnxruntime's blocked channel layout;
 - fast_preprocessing: the runner makes the depth map, the event frame and its normalisation
   with the compiled kernels of `preprocess/depth_fast.py` and `preprocess/events_fast.py`
   (where numba is installed) instead of the numpy passes: the same inputs;
@@ -44,6 +46,8 @@ class SessionConfig:
     optimized_dir: str | None = None
     head_threads: int = 0
     fast_preprocessing: bool = True
+    # off unless asked for (params.yaml asks): a plain session's graph is the file's
+    blocked_layout: bool = False
 
     @classmethod
     def from_params(cls, runtime: Any, **override: Any) -> SessionConfig:
@@ -56,6 +60,7 @@ class SessionConfig:
             "optimized_dir": runtime.optimized_dir,
             "head_threads": runtime.head_threads,
             "fast_preprocessing": runtime.fast_preprocessing,
+            "blocked_layout": runtime.blocked_layout,
         }
         values.update({k: v for k, v in override.items() if v is not None})
         return cls(**values)
@@ -135,7 +140,13 @@ def _open_branched(path: Path, config: SessionConfig) -> Any:
         # never spinning: idle, they would share the cores with the next pair's branches
         head = replace(config, spinning=False).options(threads=config.head_threads)
         head.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
-    return open_branches(path, one, parallel=config.threads != 1, head_options=head)
+    return open_branches(
+        path,
+        one,
+        parallel=config.threads != 1,
+        head_options=head,
+        blocked_layout=config.blocked_layout,
+    )
 
 
 def _write_optimized(model: Path, cached: Path, config: SessionConfig) -> None:
