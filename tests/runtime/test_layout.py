@@ -13,7 +13,7 @@ import pytest
 from onnx import TensorProto, helper, numpy_helper
 from onnx.reference import ReferenceEvaluator
 
-from steerfuse.runtime.layout import LAYOUT_BLOCK, blocked_layout_graph
+from steerfuse.runtime.layout import LAYOUT_BLOCK, batch_can_be_one, blocked_layout_graph
 from steerfuse.runtime.session import SessionConfig, open_session
 
 C, SQUEEZE, H, W = 16, 4, 6, 8
@@ -156,10 +156,8 @@ def test_what_would_not_be_exact_or_does_not_match_is_left_alone(kind: str) -> N
     np.testing.assert_allclose(_reference(out, x), _reference(model, x), rtol=1e-5, atol=1e-5)
 
 
-def test_the_runner_s_branches_from_the_rewritten_graph(tmp_path: Path) -> None:
-    """Two SE branches meeting in a head: the blocked-layout branch sessions predict what
-    one session of the file predicts, at batch 1 and, one sample after another, at batch 3."""
-    se = _se_model()
+def _two_branches(se) -> onnx.ModelProto:
+    """Two copies of `se` (inputs depth, events) summed and averaged into steering_deg."""
     nodes, inits = [], []
     for tag in ("depth", "events"):
         rename = {n: f"{tag}_{n}" for n in {*(o for nd in se.graph.node for o in nd.output)}}
@@ -191,8 +189,14 @@ def test_the_runner_s_branches_from_the_rewritten_graph(tmp_path: Path) -> None:
     )
     model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 19)])
     model.ir_version = 9
+    return model
+
+
+def test_the_runner_s_branches_from_the_rewritten_graph(tmp_path: Path) -> None:
+    """Two SE branches meeting in a head: the blocked-layout branch sessions predict what
+    one session of the file predicts, at batch 1 and, one sample after another, at batch 3."""
     path = tmp_path / "two.onnx"
-    onnx.save(model, str(path))
+    onnx.save(_two_branches(_se_model()), str(path))
     plain = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
     blocked = open_session(path, SessionConfig(execution="branches", blocked_layout=True))
     unblocked = open_session(path, SessionConfig(execution="branches", blocked_layout=False))
@@ -206,3 +210,21 @@ def test_the_runner_s_branches_from_the_rewritten_graph(tmp_path: Path) -> None:
         assert got.shape == (batch,)
         np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-5)
         np.testing.assert_array_equal(unblocked.run(None, feed)[0], want)
+
+
+def test_graphs_it_cannot_help_keep_the_file_s_branches(tmp_path: Path) -> None:
+    """Nothing to rewrite (no SE block), or a fixed batch other than 1: the branch sessions
+    are cut from the file's graph, batches run whole."""
+    plain_se = _se_model(squeeze_act="sigmoid", pool_axes=(2,), const_scale=True)
+    assert blocked_layout_graph(plain_se)[1].total == 0
+    fixed = _se_model()
+    fixed.graph.input[0].type.tensor_type.shape.dim[0].dim_value = 8
+    assert batch_can_be_one(_se_model()) and not batch_can_be_one(fixed)
+    for name, model in (("plain", _two_branches(plain_se)), ("fixed", _two_branches(fixed))):
+        if name == "fixed":
+            for value in model.graph.input:
+                value.type.tensor_type.shape.dim[0].dim_value = 8
+        path = tmp_path / f"{name}.onnx"
+        onnx.save(model, str(path))
+        session = open_session(path, SessionConfig(execution="branches", blocked_layout=True))
+        assert session.rewrites is None and not session.batch_one, name

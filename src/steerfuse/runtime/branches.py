@@ -163,20 +163,24 @@ def open_branches(
 ) -> BranchedSession | None:
     """The branch sessions of the model at `path`, or None when its graph has no cut.
 
-    `blocked_layout`: the parts are cut from `layout.blocked_layout_graph` (batch 1)."""
+    `blocked_layout`: the parts are cut from `layout.blocked_layout_graph` (batch 1) where the
+    graph takes a batch and the rewrite finds something to rewrite; else from the file's."""
     import onnx
 
     # the types and shapes of the tensors at the cut (the exporter writes most, not all)
     model = onnx.shape_inference.infer_shapes(onnx.load(str(path)))
-    if find_cut(model) is None:
-        return None
-    rewrites = None
-    if blocked_layout:
-        from steerfuse.runtime.layout import blocked_layout_graph
-
-        model, rewrites = blocked_layout_graph(model)
     cut = find_cut(model)
     if cut is None:
         return None
+    rewrites = None
+    if blocked_layout:
+        from steerfuse.runtime.layout import batch_can_be_one, blocked_layout_graph
+
+        if batch_can_be_one(model):
+            blocked, counts = blocked_layout_graph(model)
+            blocked_cut = find_cut(blocked)
+            # nothing rewritten, or no cut left (an untyped tensor there): the file's graph
+            if counts.total and blocked_cut is not None:
+                model, cut, rewrites = blocked, blocked_cut, counts
     whole = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
     return BranchedSession(whole, model, cut, options, parallel, head_options, rewrites)

@@ -49,6 +49,15 @@ class Rewrites:
         return self.pools + self.padded_convs + self.broadcast_scales
 
 
+def batch_can_be_one(model) -> bool:
+    """Whether every input's leading dimension is symbolic (a batch) or already 1."""
+    for value in model.graph.input:
+        dims = value.type.tensor_type.shape.dim
+        if not len(dims) or (dims[0].HasField("dim_value") and dims[0].dim_value != 1):
+            return False
+    return True
+
+
 def _fix_batch(model) -> None:
     for value in [*model.graph.input, *model.graph.output]:
         dims = value.type.tensor_type.shape.dim
