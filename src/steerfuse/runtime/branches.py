@@ -105,13 +105,17 @@ class BranchedSession:
         self.whole, self.cut = whole, cut
         # the parts' graph was rewritten for the blocked layout (`layout.Rewrites`): batch 1
         self.rewrites = rewrites
-        self.batch_one = rewrites is not None
         self._branches = [
             (name, tensors, session([name], tensors)) for name, tensors in cut.branches.items()
         ]
         handed = [t for _, tensors, _ in self._branches for t in tensors]
         self._head = session(handed, cut.outputs, head_options or options)
         self._pool = ThreadPoolExecutor(len(self._branches) - 1) if parallel else None
+
+    @property
+    def batch_one(self) -> bool:
+        """Whether the parts take one sample (cut from the blocked-layout graph)."""
+        return self.rewrites is not None
 
     @property
     def parallel(self) -> bool:

@@ -165,7 +165,8 @@ def _pad_squeeze(g: _Graph, node, block: int) -> bool:
     if w is None or w.ndim != 4 or w.shape[2:] != (1, 1) or w.shape[0] % block == 0:
         return False
     bias = node.input[2] if len(node.input) > 2 and node.input[2] else None
-    if bias is not None and g.array(bias) is None:
+    b = None if bias is None else g.array(bias)
+    if bias is not None and b is None:
         return False
     act = _zero_keeping_activation(g, node.output[0])
     if act is None:
@@ -188,8 +189,7 @@ def _pad_squeeze(g: _Graph, node, block: int) -> bool:
     c = w.shape[0]
     padded = -(-c // block) * block
     g.set(node.input[1], np.concatenate([w, np.zeros((padded - c, *w.shape[1:]), w.dtype)]))
-    if bias is not None:
-        b = g.array(bias)
+    if b is not None:
         g.set(bias, np.concatenate([b, np.zeros(padded - c, b.dtype)]))
     extra = np.zeros((w2.shape[0], padded - c, 1, 1), w2.dtype)
     g.set(nxt.input[1], np.concatenate([w2, extra], axis=1))
