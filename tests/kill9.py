@@ -45,7 +45,7 @@ def kill_midway(
     *,
     seed: int,
     max_delay_s: float = 0.5,
-    timeout_s: float = 300.0,
+    timeout_s: float = 900.0,  # a hang guard: CI machines ran 4-10x slower than a dev VM
 ) -> bool:
     """Start the command, wait until `working()`, sleep a seeded delay, SIGKILL it.
 

@@ -39,7 +39,7 @@ FLAGS = [
     "--disable-component-update",
     "--disable-sync",
 ]
-STARTUP_S = 180
+STARTUP_S = 300
 WAIT_MS = 90_000
 
 
@@ -139,9 +139,13 @@ def test_runs_table_shows_the_rows_with_dataset_source_and_model(ui, workspace, 
             args=FLAGS,
             viewport={"width": 2400, "height": 1200},
         )
+        # a slow CI machine took over 30 s (Playwright's default) to load the UI's bundles
+        # from the one-worker server; every wait, navigation included, gets the same bound
+        browser.set_default_timeout(WAIT_MS)
+        browser.set_default_navigation_timeout(WAIT_MS)
         try:
             page = browser.new_page()
-            page.goto(link)
+            page.goto(link, wait_until="domcontentloaded")
             table = page.get_by_role("grid").first
             for name in ("ours", "lidar", "steerfuse train"):
                 table.get_by_text(name, exact=True).first.wait_for(timeout=WAIT_MS)
@@ -151,7 +155,10 @@ def test_runs_table_shows_the_rows_with_dataset_source_and_model(ui, workspace, 
             url = page.url
             # the documented chart view: a chart per metric; the per-epoch ones by prefix,
             # the single figures (size.params, size.flops, test.*, bench.*) in "Model metrics"
-            page.goto(tracking.comparison_url(uri, experiment_id, charts=True))
+            page.goto(
+                tracking.comparison_url(uri, experiment_id, charts=True),
+                wait_until="domcontentloaded",
+            )
             page.get_by_text("val/rmse").first.wait_for(timeout=WAIT_MS)
             section = page.get_by_text("Model metrics").first
             section.wait_for(timeout=WAIT_MS)

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -172,6 +171,22 @@ def test_a_model_for_another_camera_is_refused_with_one_message(ros, workspace, 
     assert "86x65" in errors[0] and EVENTS in errors[0]
 
 
+# rosbag play's std_srvs/SetBool pause_playback, from one client: play argv[2] s, pause
+# argv[3] s, play on
+PAUSE_CLIENT = """
+import sys, time
+from steerfuse.ros.ros1_env import import_rospy
+rospy = import_rospy()
+from std_srvs.srv import SetBool
+name, play_s, pause_s = sys.argv[1], float(sys.argv[2]), float(sys.argv[3])
+rospy.wait_for_service(name, timeout=60)
+call = rospy.ServiceProxy(name, SetBool)
+for paused, hold_s in ((False, play_s), (True, pause_s), (False, 0.0)):
+    assert call(paused).success, paused
+    time.sleep(hold_s)
+"""
+
+
 def _pause_service(ros) -> str:
     """The name under which `rosbag play` offers std_srvs/SetBool pause_playback."""
     _pubs, _subs, services = ros.master().getSystemState()
@@ -188,11 +203,14 @@ def test_watchdog_stops_the_car_when_playback_pauses_and_steers_again(ros, works
     recorded = tmp_path / "paused.bag"
     rec = ros.start(["rosbag", "record", "-O", str(recorded), CMD, SCAN, EVENTS], "record")
     ros.wait_for("rosbag record", lambda: ros.subscribed(CMD) and ros.subscribed(SCAN, 2))
+    # paused at the start and driven by one rospy client: on a machine slow to start
+    # processes (seen in CI) separate `rosservice call`s came after playback had ended
     play = ros.start(
         [
             "rosbag",
             "play",
             "-q",
+            "--pause",
             "-d",
             "0.5",
             "-r",
@@ -203,18 +221,12 @@ def test_watchdog_stops_the_car_when_playback_pauses_and_steers_again(ros, works
         ],
         "play",
     )
-    ros.wait_for("rosbag play's pause service", lambda: bool(_pause_service(ros)), 30)
-    ros.wait_for("the node's first commands", lambda: ros.subscribed(CMD), 30)
-    time.sleep(2.5)  # steering on the first pairs
-
-    def pause(on: bool) -> None:
-        call = ["rosservice", "call", _pause_service(ros), f"data: {str(on).lower()}"]
-        done = subprocess.run(call, env=ros.env, capture_output=True, text=True, timeout=30)
-        assert done.returncode == 0, done.stdout + done.stderr
-
-    pause(True)
-    time.sleep(1.0)  # ten watchdog timeouts without a scan or an event
-    pause(False)
+    ros.wait_for("rosbag play's pause service", lambda: bool(_pause_service(ros)), 60)
+    # plays 1.2 s (steering on the first pairs), pauses 1 s (ten watchdog timeouts without a
+    # scan or an event), plays to the end
+    client = [sys.executable, "-c", PAUSE_CLIENT, _pause_service(ros), "1.2", "1.0"]
+    pauses = ros.start(client, "pause")
+    assert pauses.wait(120) == 0, pauses.log.read_text()
     play.wait(120)
     assert play.returncode == 0, play.log.read_text()
     time.sleep(0.5)

@@ -25,7 +25,7 @@ def test_two_process_ddp_on_cpu(mini, tmp_path) -> None:
         [sys.executable, "-m", "steerfuse", *argv],
         capture_output=True,
         text=True,
-        timeout=300,
+        timeout=900,  # a hang guard: 20 s here, 122 s on a CI machine losing CPU to steal
         env=env,
     )
     log = proc.stdout + proc.stderr

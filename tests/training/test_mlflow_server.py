@@ -17,7 +17,7 @@ from mlflow import MlflowClient
 
 from steerfuse.cli import main
 
-STARTUP_S = 120
+STARTUP_S = 300  # once not up in 120 s on a machine losing most of its CPU time to steal
 
 
 def _free_port() -> int:
