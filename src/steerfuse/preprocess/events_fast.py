@@ -21,13 +21,22 @@ from steerfuse.preprocess.compiled import HAS_NUMBA, Kernels, lazy_kernels
 from steerfuse.preprocess.events import EventFrameSpec
 from steerfuse.preprocess.normalise import _MIN_STD, NormStats
 
+# One pixel's cell: off count, on count, latest relative time, a spare slot. Counts and time
+# side by side, at a stride known when compiling, take one cache line per event: 50,000
+# scattered events 0.29 -> 0.21 ms against separate count and time arrays (issue 17).
+CELL = 4
+
 
 def _build(njit) -> Kernels:
     @njit
-    def accumulate(counts, last, x, y, p, t, t0, t1, col_of, row_of):
-        """Counts (pixel-major, off then on) and latest relative times of the window's
-        events on the sensor; returns how many were taken. `col_of[x]`, `row_of[y]`: the
-        block column and the block row's first pixel (tables: no division per event)."""
+    def accumulate(cells, x, y, p, t, t0, t1, col_of, row_of):
+        """Counts and latest relative times of the window's events on the sensor into
+        `cells` (cleared first); returns how many were taken. `col_of[x]`, `row_of[y]`:
+        the block column and the block row's first pixel (tables: no division per event)."""
+        for j in range(0, cells.shape[0], CELL):
+            cells[j] = 0
+            cells[j + 1] = 0
+            cells[j + 2] = -1
         n = 0
         width = col_of.shape[0]
         height = row_of.shape[0]
@@ -39,24 +48,25 @@ def _build(njit) -> Kernels:
             yi = np.int64(y[i])
             if xi >= width or yi >= height:
                 continue
-            px = row_of[yi] + col_of[xi]
-            counts[2 * px + np.int64(p[i])] += 1
+            cell = CELL * (row_of[yi] + col_of[xi])
+            cells[cell + np.int64(p[i])] += 1
             rel = ti - t0
-            if rel > last[px]:
-                last[px] = rel
+            if rel > cells[cell + 2]:
+                cells[cell + 2] = rel
             n += 1
         return n
 
     @njit
-    def store(counts, last, out, top, scale, with_time):
+    def store(cells, out, top, scale, with_time):
         """The stored frame (EventAccumulator.frame): on, off counts clipped at `top`, then
         1 + floor(latest / window * (top - 1)) in float32, 0 where no event; returns how
         many count values saturated."""
         saturated = 0
-        pixels = last.shape[0]
+        pixels = out.shape[1]
         for j in range(pixels):
-            on = counts[2 * j + 1]
-            off = counts[2 * j]
+            off = cells[CELL * j]
+            on = cells[CELL * j + 1]
+            latest = cells[CELL * j + 2]
             if on > top:
                 on = top
                 saturated += 1
@@ -66,7 +76,7 @@ def _build(njit) -> Kernels:
             out[0, j] = on
             out[1, j] = off
             if with_time:
-                q = np.float32(last[j]) * scale + np.float32(1.0)
+                q = np.float32(latest) * scale + np.float32(1.0)
                 if scale > 1 and q < 0:
                     q = np.float32(0.0)
                 out[2, j] = np.int64(q)
@@ -129,8 +139,7 @@ class FastEvents:
         self.spec = spec
         h, w = spec.out_height, spec.out_width
         self._pixels = h * w
-        self._counts = np.zeros(2 * self._pixels, np.int64)
-        self._last = np.full(self._pixels, -1, np.int64)
+        self._cells = np.zeros(CELL * self._pixels, np.int64)
         f = spec.downscale
         self._col_of = np.arange(spec.width, dtype=np.int64) // f
         self._row_of = (np.arange(spec.height, dtype=np.int64) // f) * w
@@ -183,11 +192,8 @@ class FastEvents:
         sensor (checked arrays: `runner.check_events`), as `EventAccumulator` makes it."""
         spec, k = self.spec, self._k
         t0, t1 = int(t_start_ns), int(t_end_ns)
-        self._counts.fill(0)
-        self._last.fill(-1)
         self.n_events = k["accumulate"](
-            self._counts,
-            self._last,
+            self._cells,
             x,
             y,
             polarity,
@@ -204,8 +210,7 @@ class FastEvents:
         out = np.empty(shape, spec.dtype)  # `store` writes every value
         scale = np.float32((spec.max_value - 1) / (t1 - t0))
         self.saturated = k["store"](
-            self._counts,
-            self._last,
+            self._cells,
             out.reshape(spec.channels, self._pixels),
             spec.max_value,
             scale,
