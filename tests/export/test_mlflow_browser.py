@@ -10,20 +10,14 @@ gives and reads the runs table.
 from __future__ import annotations
 
 import hashlib
-import os
 import shutil
-import signal
-import socket
-import subprocess
-import sys
-import time
-import urllib.request
 from pathlib import Path
 
 import pytest
 import yaml
 from mlflow import MlflowClient
 
+from servers import mlflow_server
 from steerfuse import tracking
 from steerfuse.cli import main
 
@@ -39,14 +33,7 @@ FLAGS = [
     "--disable-component-update",
     "--disable-sync",
 ]
-STARTUP_S = 300
 WAIT_MS = 90_000
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.fixture(scope="module")
@@ -70,39 +57,8 @@ def store(workspace, tmp_path_factory) -> tuple[Path, str]:
 @pytest.fixture
 def ui(store, tmp_path: Path):
     db, experiment_id = store
-    port = _free_port()
-    log = (tmp_path / "server.log").open("w")
-    argv = ["server", "--host", "127.0.0.1", "--port", str(port), "--workers", "1"]
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "mlflow", *argv, "--backend-store-uri", f"sqlite:///{db}"],
-        stdout=log,
-        stderr=subprocess.STDOUT,
-        start_new_session=True,
-    )
-    uri = f"http://127.0.0.1:{port}"
-    try:
-        deadline = time.monotonic() + STARTUP_S
-        while True:
-            if proc.poll() is not None:
-                pytest.fail(f"mlflow server exited: {(tmp_path / 'server.log').read_text()}")
-            try:
-                with urllib.request.urlopen(f"{uri}/health", timeout=2) as r:
-                    if r.status == 200:
-                        break
-            except OSError:
-                pass
-            if time.monotonic() > deadline:
-                pytest.fail(f"mlflow server not up in {STARTUP_S} s")
-            time.sleep(0.5)
+    with mlflow_server(f"sqlite:///{db}", tmp_path / "server.log") as uri:
         yield uri, experiment_id, db
-    finally:
-        os.killpg(proc.pid, signal.SIGTERM)
-        try:
-            proc.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait(timeout=15)
-        log.close()
 
 
 def test_the_store_records_kind_dataset_source_and_model(store, workspace) -> None:
@@ -140,16 +96,15 @@ def test_runs_table_shows_the_rows_with_dataset_source_and_model(ui, workspace, 
             viewport={"width": 2400, "height": 1200},
         )
         # a slow CI machine took over 30 s (Playwright's default) to load the UI's bundles
-        # from the one-worker server; every wait, navigation included, gets the same bound
+        # from the one-worker server; every wait, navigation included, gets this bound
         browser.set_default_timeout(WAIT_MS)
-        browser.set_default_navigation_timeout(WAIT_MS)
         try:
             page = browser.new_page()
             page.goto(link, wait_until="domcontentloaded")
             table = page.get_by_role("grid").first
             for name in ("ours", "lidar", "steerfuse train"):
-                table.get_by_text(name, exact=True).first.wait_for(timeout=WAIT_MS)
-            page.get_by_text("2 matching runs").wait_for(timeout=WAIT_MS)
+                table.get_by_text(name, exact=True).first.wait_for()
+            page.get_by_text("2 matching runs").wait_for()
             text = table.inner_text()
             page.screenshot(path=str(tmp_path / "runs.png"))
             url = page.url
@@ -159,14 +114,14 @@ def test_runs_table_shows_the_rows_with_dataset_source_and_model(ui, workspace, 
                 tracking.comparison_url(uri, experiment_id, charts=True),
                 wait_until="domcontentloaded",
             )
-            page.get_by_text("val/rmse").first.wait_for(timeout=WAIT_MS)
+            page.get_by_text("val/rmse").first.wait_for()
             section = page.get_by_text("Model metrics").first
-            section.wait_for(timeout=WAIT_MS)
+            section.wait_for()
             section.scroll_into_view_if_needed()  # its charts are drawn once in view
             page.mouse.move(1200, 600)
             page.mouse.wheel(0, 800)
             for metric in ("size.params", "size.flops"):
-                page.get_by_text(metric, exact=True).first.wait_for(timeout=WAIT_MS)
+                page.get_by_text(metric, exact=True).first.wait_for()
         finally:
             browser.close()
     assert "/runs" in url  # the runs table, not the GenAI overview

@@ -6,7 +6,6 @@ import contextlib
 import os
 import shutil
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -24,6 +23,7 @@ for helper in ("export", "data"):
 
 from export_workspace import Workspace, build_workspace  # noqa: E402
 
+from servers import free_port  # noqa: E402
 from steerfuse.ros.ros1_env import ros_available  # noqa: E402
 
 
@@ -46,12 +46,6 @@ def needs_ros() -> None:
 @pytest.fixture(scope="session")
 def workspace(tmp_path_factory) -> Workspace:
     return build_workspace(tmp_path_factory)
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @dataclass
@@ -116,7 +110,7 @@ class Ros:
 
 @pytest.fixture
 def ros(needs_ros, tmp_path: Path) -> Iterator[Ros]:
-    port = _free_port()
+    port = free_port()
     env = dict(os.environ)
     env.update(
         ROS_MASTER_URI=f"http://127.0.0.1:{port}",
