@@ -266,6 +266,8 @@ runtime:
                               # CMX 51 -> 77 FPS, SAFusion 108 -> 127, ours unchanged: README)
   blocked_layout: true        # branches: cut from the batch-1 graph whose SE blocks stay in
                               # onnxruntime's NCHWc layout (runtime/layout.py; README, issue 17)
+  huge_pages: true            # the sessions' weights collapsed onto 2 MiB pages (Linux 6.1+
+                              # madvise MADV_COLLAPSE; runtime/hugepages.py; README, issue 17)
   fast_preprocessing: true    # depth map, event frame, normalisation by compiled (numba)
                               # kernels: the same inputs as the numpy passes (README, issue 17)
   optimized_dir: null         # folder caching onnxruntime's optimised graph for this CPU

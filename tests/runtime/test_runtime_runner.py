@@ -152,7 +152,9 @@ def test_bad_tensors_are_one_clear_error(runner, case: str, fragment: str) -> No
         ("ranges_int", "scan ranges must be floating point"),
         ("x_float", "event x must be integers, got float64"),
         ("negative", "event x and y must not be negative"),
+        ("negative_y", "event x and y must not be negative"),
         ("polarity", "event polarity must be 0 or 1"),
+        ("polarity_signed", "event polarity must be 0 or 1"),
         ("lengths", "event arrays must be 1-D of one length"),
         ("window", "the event window must end after it starts"),
     ],
@@ -172,8 +174,12 @@ def test_bad_raw_inputs_are_one_clear_error(runner, case: str, fragment: str) ->
         x = x.astype(np.float64)
     elif case == "negative":
         x = x.astype(np.int32) - 50
+    elif case == "negative_y":
+        y = y.astype(np.int16) - 300  # signed: checked; the decoders' uint16 cannot be negative
     elif case == "polarity":
         p = p * 2
+    elif case == "polarity_signed":
+        p = p.astype(np.int8) - 1
     elif case == "lengths":
         y = y[:-1]
     elif case == "window":
@@ -267,6 +273,11 @@ def test_the_fast_path_predicts_what_the_numpy_path_predicts(workspace) -> None:
             fast.event_frame(x, y, p, t, t0, t1), slow.event_frame(x, y, p, t, t0, t1)
         )
         np.testing.assert_array_equal(fast.depth_map(r1), slow.depth_map(r1))
+        # the depth pair by table lookup, the events by the compiled pass: the numpy inputs
+        m0, m1, frame = fast.depth_map(r0), fast.depth_map(r1), fast.event_frame(x, y, p, t, t0, t1)
+        (fd, fe), (sd, se) = fast.model_inputs(m0, m1, frame), slow.model_inputs(m0, m1, frame)
+        np.testing.assert_array_equal(fd, sd)
+        np.testing.assert_allclose(fe, se, rtol=0, atol=1e-6)
         a = fast.predict(r0, r1, x, y, p, t, t0, t1)
         b = slow.predict(r0, r1, x, y, p, t, t0, t1)
         worst = max(worst, abs(a - b))

@@ -43,7 +43,7 @@ def test_from_params_reads_the_runtime_section(workspace, tmp_path: Path) -> Non
     pfile.write_text(
         f"extends: {workspace.params_file}\nruntime:\n  spinning: false\n  execution: parallel\n"
         f"  inter_threads: 2\n  optimized_dir: {tmp_path / 'opt'}\n  head_threads: 0\n"
-        "  blocked_layout: false\n"
+        "  blocked_layout: false\n  huge_pages: false\n"
     )
     config = SessionConfig.from_params(load_params(pfile).runtime, threads=1)
     assert config == SessionConfig(1, 2, "parallel", False, str(tmp_path / "opt"), 0)
@@ -51,6 +51,7 @@ def test_from_params_reads_the_runtime_section(workspace, tmp_path: Path) -> Non
     (tmp_path / "default.yaml").write_text(f"extends: {workspace.params_file}\n")
     default = SessionConfig.from_params(load_params(tmp_path / "default.yaml").runtime)
     assert default.blocked_layout and not SessionConfig().blocked_layout
+    assert default.huge_pages and not SessionConfig().huge_pages
 
 
 def test_an_optimised_graph_is_saved_once_then_loaded_unchanged(workspace, tmp_path) -> None:

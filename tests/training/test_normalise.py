@@ -167,3 +167,19 @@ def test_depth_mode_travels_in_the_record_and_old_records_read_as_standardised()
     assert NormStats.from_dict(record).depth_mode == "standardise"
     with pytest.raises(ValueError, match="depth_mode"):
         NormStats(0.5, 0.1, (0.0,), (1.0,), (), depth_mode="log")
+
+
+@pytest.mark.parametrize("mode", ["standardise", "scale"])
+def test_the_depth_table_looks_up_what_the_numpy_passes_compute(mode: str) -> None:
+    """The car's lookup (`normalised_depth_table`) against the passes it replaces, bit for bit,
+    on stored maps holding every proximity value."""
+    from steerfuse.preprocess.depth import depth_to_float
+    from steerfuse.preprocess.normalise import normalised_depth_table
+
+    stats = NormStats(0.31, 0.17, (0.0,), (1.0,), (), depth_mode=mode)
+    rng = np.random.default_rng(3)
+    stored = rng.integers(0, 256, (2, 65, 87)).astype(np.uint8)
+    stored.flat[:256] = np.arange(256)
+    table = normalised_depth_table(stats)
+    assert table.dtype == np.float32 and table.shape == (256,) and table[0] == 0.0
+    np.testing.assert_array_equal(table[stored], normalise_depth(depth_to_float(stored), stats))

@@ -183,6 +183,15 @@ def run(args: argparse.Namespace) -> int:
             f"the file's graph ({res['unblocked_fps']:.1f} FPS model alone); |diff| vs plain "
             f"{res['prediction_diff_vs_plain_deg']:.1e} of {res['prediction_plain_deg']:.4g} deg"
         )
+    if res.get("small_pages_fps"):
+        pages = res["huge_pages"]
+        lines.append(
+            f"pages        weights on 2 MiB pages ({pages['collapsed_bytes'] / 2**20:.0f} MiB): "
+            f"{res['model_vs_small_pages']:.3f}x the same sessions on 4 KiB pages "
+            f"({res['small_pages_fps']:.1f} FPS model alone)"
+        )
+    elif res.get("huge_pages") and res["huge_pages"]["reason"]:
+        lines.append(f"pages        4 KiB pages: {res['huge_pages']['reason']}")
     for name, value in res["sweep_fps"].items():
         lines.append(f"sweep        {name} {value:.1f} FPS model alone")
     if res.get("overlap_fps"):

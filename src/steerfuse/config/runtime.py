@@ -75,6 +75,8 @@ class RuntimeParams:
     # execution branches: the parts cut from the batch-1 graph rewritten so that onnxruntime's
     # blocked (NCHWc) layout spans the SE blocks (runtime/layout.py)
     blocked_layout: bool = True
+    # the sessions' weights collapsed onto 2 MiB pages as they open (runtime/hugepages.py)
+    huge_pages: bool = True
     # depth map, event frame and normalisation by compiled kernels (preprocess/*_fast.py)
     fast_preprocessing: bool = True
     optimized_dir: str | None = None  # cache of onnxruntime's optimised graph for this CPU

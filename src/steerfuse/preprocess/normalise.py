@@ -107,6 +107,17 @@ def normalise_depth(depth: np.ndarray, stats: NormStats) -> np.ndarray:
     return np.where(depth > 0, scaled, np.float32(0.0)).astype(np.float32, copy=False)
 
 
+def normalised_depth_table(stats: NormStats) -> np.ndarray:
+    """`normalise_depth(depth_to_float(v), stats)` of every stored proximity v (uint8), float32.
+
+    Both steps act on each value alone, so looking a stored map up in this table gives the
+    normalised map bit for bit, in one pass instead of four numpy passes and their
+    temporaries (0.07 ms of a car step of the pair's two maps, issue 17)."""
+    from steerfuse.preprocess.depth import depth_to_float
+
+    return normalise_depth(depth_to_float(np.arange(256, dtype=np.uint8)), stats)
+
+
 def _window_standardise(counts: np.ndarray) -> np.ndarray:
     """(..., K, H, W) non-negative values: each window's non-zero entries (over its K channels
     together) to mean 0 / std 1, zeros kept at zero; an empty window stays all zero."""

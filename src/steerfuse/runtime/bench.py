@@ -14,7 +14,8 @@ the runner's preprocessing (numpy + onnxruntime only; the PyTorch comparison liv
   each step's time is the latency from the scan's arrival to the steering (p50, p99, and
   the share of scans slower than the scan period);
 - baselines, interleaved with the configured session: the runner's branch sessions without
-  the blocked-layout graph (`runtime/layout.py`) where the runner uses it, a plain
+  the blocked-layout graph (`runtime/layout.py`) where the runner uses it, the runner's
+  sessions on 4 KiB pages where its own are on huge pages (`runtime/hugepages.py`), a plain
   onnxruntime session (default options) of the same file and, given one, of a baseline
   file (e.g. the export before branch merging); `pass` is end to end >= `target_fps`, or, on a slower CPU, end to end >=
   `target_ratio` x the baseline's plain model alone;
@@ -140,6 +141,10 @@ def benchmark(
     if rewrites is not None:  # the same branch sessions, cut from the file's graph as it is
         unblocked = replace(runner.session_config, blocked_layout=False)
         others["unblocked"] = open_session(runner.path, config=unblocked)
+    pages = getattr(runner.session, "huge_pages", None)
+    if pages is not None and pages.collapsed_bytes:  # the same sessions on 4 KiB pages
+        small = replace(runner.session_config, huge_pages=False)
+        others["small_pages"] = open_session(runner.path, config=small)
     if baseline is not None:
         others["baseline_plain"] = open_session(baseline, config=SessionConfig(threads=threads))
     if sweep:
@@ -271,6 +276,11 @@ def benchmark(
         "blocked_layout": None if rewrites is None else asdict(rewrites),
         "unblocked_fps": alone.get("unblocked"),
         "model_vs_unblocked": fps / alone["unblocked"] if "unblocked" in alone else None,
+        # the sessions' weights on huge pages (runtime/hugepages.py; None: not asked for), and
+        # the same sessions on 4 KiB pages, model alone
+        "huge_pages": None if pages is None else asdict(pages),
+        "small_pages_fps": alone.get("small_pages"),
+        "model_vs_small_pages": fps / alone["small_pages"] if "small_pages" in alone else None,
         "baseline": baseline,
         "baseline_plain_fps": alone.get("baseline_plain"),
         "sweep_fps": {k: alone[k] for k in SWEEP if k in alone},

@@ -21,7 +21,11 @@ from steerfuse.preprocess.depth import depth_to_float, scan_depth
 from steerfuse.preprocess.depth_fast import FastDepth
 from steerfuse.preprocess.events import EventAccumulator, frame_to_float
 from steerfuse.preprocess.events_fast import FastEvents
-from steerfuse.preprocess.normalise import normalise_depth, normalise_events
+from steerfuse.preprocess.normalise import (
+    normalise_depth,
+    normalise_events,
+    normalised_depth_table,
+)
 from steerfuse.runtime.metadata import (
     INPUT_DEPTH,
     INPUT_EVENTS,
@@ -61,13 +65,17 @@ def check_events(x: Any, y: Any, polarity: Any, t_ns: Any) -> tuple[np.ndarray, 
     for name, a in (("x", x), ("y", y), ("t", t_ns)):
         if n and not np.issubdtype(a.dtype, np.integer):
             raise SteerfuseError(f"event {name} must be integers, got {a.dtype}")
-    if n and (int(x.min()) < 0 or int(y.min()) < 0):
+    # unsigned arrays (the decoders' uint16, uint8) cannot be negative: no pass over them
+    if n and any(np.issubdtype(a.dtype, np.signedinteger) and int(a.min()) < 0 for a in (x, y)):
         raise SteerfuseError("event x and y must not be negative")
     if polarity.dtype == np.bool_:
         polarity = polarity.view(np.uint8)
     elif n and not np.issubdtype(polarity.dtype, np.integer):
         raise SteerfuseError(f"event polarity must be 0/1 or bool, got {polarity.dtype}")
-    elif n and (int(polarity.min()) < 0 or int(polarity.max()) > 1):
+    elif n and (
+        (np.issubdtype(polarity.dtype, np.signedinteger) and int(polarity.min()) < 0)
+        or int(polarity.max()) > 1
+    ):
         raise SteerfuseError("event polarity must be 0 or 1")
     return x, y, polarity.astype(np.uint8, copy=False), t_ns.astype(np.int64, copy=False)
 
@@ -114,6 +122,10 @@ class SteeringRunner:
         # the compiled paths (None: numba missing, a layout they lack, or switched off)
         fast = self.session_config.fast_preprocessing
         self._fast = FastEvents.for_spec(self._spec, self._stats) if fast else None
+        # a stored map's normalised values by lookup (normalise.normalised_depth_table)
+        self._depth_table = (
+            normalised_depth_table(self._stats) if fast and self._stats is not None else None
+        )
         self._fast_depth = (
             FastDepth.for_layout(self._scan, self._camera, self._dspec, pre.view) if fast else None
         )
@@ -246,7 +258,14 @@ class SteeringRunner:
     ) -> tuple[np.ndarray, np.ndarray]:
         """Stored depth maps of scans k, k+1 and the stored frame -> normalised batch of one
         (`normalise_pair`; `fast`: the events by the compiled kernel where the runner has one)."""
-        depth = normalise_depth(depth_to_float(np.stack([depth_prev, depth_curr])), self._stats)
+        table = self._depth_table if fast else None
+        same = depth_prev.shape == depth_curr.shape
+        if table is not None and same and depth_prev.dtype == depth_curr.dtype == np.uint8:
+            depth = np.empty((2, *depth_prev.shape), np.float32)  # the same values, one pass each
+            np.take(table, depth_prev, out=depth[0])
+            np.take(table, depth_curr, out=depth[1])
+        else:
+            depth = normalise_depth(depth_to_float(np.stack([depth_prev, depth_curr])), self._stats)
         if (
             fast
             and self._fast is not None

@@ -18,7 +18,9 @@ runtime` to help on a car's CPU is switched on there, not in code. numpy + onnxr
 - spinning: whether idle worker threads spin-wait for work (lower latency on an idle CPU,
   wasted cycles on a shared one);
 - optimized_dir: where onnxruntime's fully optimised graph for this CPU is saved on first
-  load and loaded from then on (None: optimise at every start).
+  load and loaded from then on (None: optimise at every start);
+- huge_pages: the memory the session allocates while it opens (its weights) is collapsed onto
+  2 MiB pages (`runtime/hugepages.py`; Linux); the session's `huge_pages` says what was done.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from typing import Any, Literal
 import onnxruntime as ort
 
 from steerfuse.errors import SteerfuseError
+from steerfuse.runtime.hugepages import collapsed_allocations
 
 SPIN_KEYS = ("session.intra_op.allow_spinning", "session.inter_op.allow_spinning")
 
@@ -48,6 +51,7 @@ class SessionConfig:
     fast_preprocessing: bool = True
     # off unless asked for (params.yaml asks): a plain session's graph is the file's
     blocked_layout: bool = False
+    huge_pages: bool = False  # likewise: a plain session keeps onnxruntime's own allocation
 
     @classmethod
     def from_params(cls, runtime: Any, **override: Any) -> SessionConfig:
@@ -61,6 +65,7 @@ class SessionConfig:
             "head_threads": runtime.head_threads,
             "fast_preprocessing": runtime.fast_preprocessing,
             "blocked_layout": runtime.blocked_layout,
+            "huge_pages": runtime.huge_pages,
         }
         values.update({k: v for k, v in override.items() if v is not None})
         return cls(**values)
@@ -98,12 +103,21 @@ def open_session(path: str | Path, config: SessionConfig | None = None) -> ort.I
 
     With `config.optimized_dir` the graph onnxruntime optimised for this CPU is written there
     on the first load (through a temporary name, so a killed start leaves no half file) and
-    loaded with no further optimisation afterwards.
+    loaded with no further optimisation afterwards. The session's `huge_pages` (a
+    `hugepages.HugePages`) says whether its weights went onto huge pages, and if not why.
     """
     config = config or SessionConfig()
     path = Path(path)
     if not path.is_file():
         raise SteerfuseError("no such model file", file=str(path))
+    with collapsed_allocations(config.huge_pages) as pages:
+        session = _open_loaded(path, config)
+    session.huge_pages = pages
+    return session
+
+
+def _open_loaded(path: Path, config: SessionConfig) -> Any:
+    """The session (or branch sessions) itself; every allocation of its weights is in here."""
     options = config.options()
     load = path
     try:
