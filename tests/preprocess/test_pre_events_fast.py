@@ -82,6 +82,20 @@ def test_saturation_a_tiny_window_and_reuse() -> None:
     assert not got.any()
 
 
+def test_a_window_past_int32_nanoseconds_gets_64_bit_cells() -> None:
+    """Windows up to 2**31 - 1 ns keep relative times in int32 cells; a 3 s window (relative
+    times past int32) gives the accumulator's frame too, and a short one after it still does."""
+    spec = EventFrameSpec(346, 260, 4)
+    fast = FastEvents.for_spec(spec)
+    for t0, t1 in ((T0, T0 + 3_000_000_000), (T0, T0 + 2**31 - 1), (T0, T1)):
+        x, y, p, t = _events(5_000, spec, seed=7, t0=t0, t1=t1)
+        t[-1] = t1 - 1  # the latest time the window can hold
+        got = fast.frame(x, y, p, t, t0, t1)
+        want, saturated = _numpy_frame(spec, x, y, p, t, t0, t1)
+        np.testing.assert_array_equal(got, want)
+        assert fast.saturated == saturated
+
+
 @pytest.mark.parametrize("window", ["none", "nonzero"])
 @pytest.mark.parametrize("log_channels", [(0, 1), (0,), ()])
 @pytest.mark.parametrize("dtype", ["uint8", "uint16"])

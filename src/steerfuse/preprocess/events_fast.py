@@ -25,6 +25,9 @@ from steerfuse.preprocess.normalise import _MIN_STD, NormStats
 # side by side, at a stride known when compiling, take one cache line per event: 50,000
 # scattered events 0.29 -> 0.21 ms against separate count and time arrays (issue 17).
 CELL = 4
+# int32 cells (16 bytes a pixel: 87x65 in 362 KB, inside a core's L2) for windows whose relative
+# times fit; `store` turns the time into float32 anyway. Longer windows get int64 cells.
+WIDE_WINDOW_NS = 2**31 - 1
 
 
 def _build(njit) -> Kernels:
@@ -139,7 +142,8 @@ class FastEvents:
         self.spec = spec
         h, w = spec.out_height, spec.out_width
         self._pixels = h * w
-        self._cells = np.zeros(CELL * self._pixels, np.int64)
+        self._cells = np.zeros(CELL * self._pixels, np.int32)
+        self._wide_cells: np.ndarray | None = None  # int64, made for a window over 2.1 s
         f = spec.downscale
         self._col_of = np.arange(spec.width, dtype=np.int64) // f
         self._row_of = (np.arange(spec.height, dtype=np.int64) // f) * w
@@ -192,8 +196,13 @@ class FastEvents:
         sensor (checked arrays: `runner.check_events`), as `EventAccumulator` makes it."""
         spec, k = self.spec, self._k
         t0, t1 = int(t_start_ns), int(t_end_ns)
+        cells = self._cells
+        if t1 - t0 > WIDE_WINDOW_NS:  # relative times past int32
+            if self._wide_cells is None:
+                self._wide_cells = np.zeros(cells.shape, np.int64)
+            cells = self._wide_cells
         self.n_events = k["accumulate"](
-            self._cells,
+            cells,
             x,
             y,
             polarity,
@@ -210,7 +219,7 @@ class FastEvents:
         out = np.empty(shape, spec.dtype)  # `store` writes every value
         scale = np.float32((spec.max_value - 1) / (t1 - t0))
         self.saturated = k["store"](
-            self._cells,
+            cells,
             out.reshape(spec.channels, self._pixels),
             spec.max_value,
             scale,
