@@ -160,3 +160,47 @@ def test_sessions_on_huge_pages_predict_exactly_what_small_pages_do(workspace) -
     e = rng.standard_normal((3, *small.preprocessing.events_shape)).astype(np.float32)
     # the same bytes through the same kernels: the same steering, bit for bit
     np.testing.assert_array_equal(np.asarray(got["steering"], np.float32), small.infer(d, e))
+
+
+def test_a_page_the_kernel_refuses_leaves_the_others_collapsed() -> None:
+    """Three aligned huge pages whose middle one is unmapped: the outer two collapse, the hole
+    is counted as refused (one madvise over all three would stop at the hole)."""
+    if not _kernel_can_collapse():
+        pytest.skip("no MADV_COLLAPSE here")
+    import ctypes
+
+    from steerfuse.runtime.hugepages import collapse
+
+    libc = ctypes.CDLL(None, use_errno=True)
+    libc.mmap.restype = ctypes.c_void_p
+    libc.mmap.argtypes = [
+        ctypes.c_void_p,
+        ctypes.c_size_t,
+        ctypes.c_int,
+        ctypes.c_int,
+        ctypes.c_int,
+        ctypes.c_long,
+    ]
+    libc.munmap.argtypes = [ctypes.c_void_p, ctypes.c_size_t]
+    size = 4 * HUGE_PAGE
+    flags = mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS
+    base = libc.mmap(None, size, mmap.PROT_READ | mmap.PROT_WRITE, flags, -1, 0)
+    assert base not in (None, ctypes.c_void_p(-1).value)
+    start = (base + HUGE_PAGE - 1) // HUGE_PAGE * HUGE_PAGE
+    try:
+        ctypes.memset(start, 1, 3 * HUGE_PAGE)
+        assert libc.munmap(start + HUGE_PAGE, HUGE_PAGE) == 0
+        pages = HugePages()
+        collapse([(start, start + 3 * HUGE_PAGE)], pages)
+        assert pages.collapsed_bytes == 2 * HUGE_PAGE and pages.refused == 1
+        assert pages.reason is None
+        assert _huge_kib(start) == HUGE_PAGE // 1024
+        assert ctypes.string_at(start + 2 * HUGE_PAGE, 4) == b"\x01" * 4
+    finally:
+        libc.munmap(start, HUGE_PAGE)
+        libc.munmap(start + 2 * HUGE_PAGE, HUGE_PAGE)
+        head, tail = start - base, base + size - (start + 3 * HUGE_PAGE)
+        if head:
+            libc.munmap(base, head)
+        if tail:
+            libc.munmap(start + 3 * HUGE_PAGE, tail)

@@ -10,7 +10,7 @@ huge pages at once (`madvise(MADV_COLLAPSE)`, Linux 6.1+, whatever the THP mode 
 `never`). The bytes and the arithmetic are the same, so the predictions are too.
 
 Best effort: on another OS, an older kernel, or THP `never`, nothing changes and `HugePages`
-says why. A range the kernel refuses (EINVAL, EAGAIN, ENOMEM) is counted and left as it is.
+says why. A page the kernel refuses (EINVAL, EAGAIN, ENOMEM) is counted and left as it is.
 numpy-free, torch-free: ctypes and /proc only.
 """
 
@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import errno
 import os
 import sys
 from collections.abc import Iterator
@@ -33,11 +34,11 @@ Range = tuple[int, int]
 
 @dataclass
 class HugePages:
-    """What `collapsed_allocations` did: bytes now on huge pages, ranges refused, or why not."""
+    """What `collapsed_allocations` did: bytes now on huge pages, pages refused, or why not."""
 
     collapsed_bytes: int = 0
     added_bytes: int = 0  # private anonymous memory the sessions added
-    refused: int = 0  # 2 MiB-aligned ranges the kernel would not collapse
+    refused: int = 0  # 2 MiB pages the kernel would not collapse
     reason: str | None = None  # None: collapsed what it could; else why nothing was tried
 
 
@@ -104,18 +105,34 @@ def _read_maps() -> list[Range]:
         return anonymous_ranges(fh.read())
 
 
+def _collapse_page(libc: ctypes.CDLL, page: int) -> int:
+    """0, or the errno of the last try (EAGAIN, a busy page or no free huge page at once:
+    tried once more)."""
+    err = 0
+    for _ in range(2):
+        if libc.madvise(page, HUGE_PAGE, MADV_COLLAPSE) == 0:
+            return 0
+        err = ctypes.get_errno()
+        if err != errno.EAGAIN:
+            break
+    return err
+
+
 def collapse(ranges: list[Range], result: HugePages) -> None:
-    """Ask the kernel to put each 2 MiB-aligned part of `ranges` on huge pages."""
+    """Ask the kernel to put each 2 MiB-aligned page of `ranges` on a huge page, one call per
+    page: a call over many stops at the first page it cannot collapse."""
     libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
     libc.madvise.argtypes = [ctypes.c_void_p, ctypes.c_size_t, ctypes.c_int]
     libc.madvise.restype = ctypes.c_int
     errors: set[str] = set()
     for start, end in aligned(ranges):
-        if libc.madvise(start, end - start, MADV_COLLAPSE) == 0:
-            result.collapsed_bytes += end - start
-        else:
-            result.refused += 1
-            errors.add(os.strerror(ctypes.get_errno()))
+        for page in range(start, end, HUGE_PAGE):
+            err = _collapse_page(libc, page)
+            if err:
+                result.refused += 1
+                errors.add(os.strerror(err))
+            else:
+                result.collapsed_bytes += HUGE_PAGE
     if not result.collapsed_bytes and errors:  # e.g. a kernel before 6.1: EINVAL throughout
         result.reason = "madvise(MADV_COLLAPSE) refused: " + "; ".join(sorted(errors))
 
