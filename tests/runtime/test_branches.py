@@ -170,6 +170,79 @@ def test_the_runner_with_branches_steers_as_with_one_session(tmp_path: Path) -> 
         two.infer(np.full_like(depth, np.nan), events)  # the runner's checks still apply
 
 
+@pytest.mark.parametrize("threads", [0, 1])
+def test_inputs_made_on_the_branches_threads_give_what_run_gives(tmp_path: Path, threads) -> None:
+    """`run_made`: each maker runs once, on the thread of its branch (the first maker's on
+    the caller's, with `parallel`); the outputs are `run`'s bit for bit; a maker's error
+    surfaces once every branch has stopped, and the session goes on working."""
+    import threading
+
+    path = tmp_path / "two.onnx"
+    onnx.save(_model("two"), str(path))
+    branched = open_session(path, SessionConfig(threads=threads, execution="branches"))
+    feed = _feed(1)
+    ran: dict[str, list[str]] = {"depth": [], "events": []}
+
+    def maker(name: str):
+        def make() -> np.ndarray:
+            ran[name].append(threading.current_thread().name)
+            return feed[name]
+
+        return make
+
+    got = branched.run_made(None, {"events": maker("events"), "depth": maker("depth")})
+    np.testing.assert_array_equal(got[0], branched.run(None, feed)[0])
+    here = threading.current_thread().name
+    assert ran["events"] == [here] and len(ran["depth"]) == 1
+    assert (ran["depth"][0] != here) == branched.parallel
+
+    def broken() -> np.ndarray:
+        raise SteerfuseError("no events in the window")
+
+    for makers in (
+        {"events": broken, "depth": maker("depth")},
+        {"events": maker("events"), "depth": broken},
+    ):
+        with pytest.raises(SteerfuseError, match="no events in the window"):
+            branched.run_made(None, makers)
+    np.testing.assert_array_equal(
+        branched.run_made(None, {"events": maker("events"), "depth": maker("depth")})[0], got[0]
+    )
+    if branched.parallel:
+        with pytest.raises(ValueError, match="the branches read"):
+            branched.run_made(None, {"events": maker("events")})
+
+
+def test_the_runner_makes_inputs_on_the_branches_threads_with_its_checks(tmp_path) -> None:
+    """`SteeringRunner.infer_made`: `infer`'s steering bit for bit, `infer`'s checks on each
+    made input, one sample only."""
+    import yaml
+    from tiny_model import PARAMS, write_model
+
+    from steerfuse.config import load_params
+
+    (tmp_path / "params.yaml").write_text(yaml.safe_dump(PARAMS))
+    model = write_model(
+        tmp_path / "fused.onnx",
+        load_params(tmp_path / "params.yaml"),
+        event_gain=1.0,
+        variant="fused",
+    )
+    runner = SteeringRunner(model, session=SessionConfig(execution="branches"))
+    rng = np.random.default_rng(4)
+    c, h, w = runner.preprocessing.events_shape
+    depth = rng.normal(size=(1, 2, h, w)).astype(np.float32)
+    events = rng.normal(size=(1, c, h, w)).astype(np.float32)
+    want = runner.infer(depth, events)
+    np.testing.assert_array_equal(runner.infer_made(lambda: depth, lambda: events), want)
+    with pytest.raises(SteerfuseError, match="events holds NaN or infinite values"):
+        runner.infer_made(lambda: depth, lambda: np.full_like(events, np.inf))
+    with pytest.raises(SteerfuseError, match="depth must be float32"):
+        runner.infer_made(lambda: depth.astype(np.float64), lambda: events)
+    with pytest.raises(SteerfuseError, match="depth holds 2 samples, made inputs one"):
+        runner.infer_made(lambda: np.concatenate([depth, depth]), lambda: events)
+
+
 def test_a_file_that_is_not_onnx_is_one_clear_error(tmp_path: Path) -> None:
     bad = tmp_path / "model.onnx"
     bad.write_bytes(b"not a model")

@@ -69,6 +69,10 @@ def test_json_figures_beside_pytorch_eager_written_and_logged(
         res["end_to_end_fps"] / res["end_to_end_serial_fps"]
     )
     assert set(res["preprocess_numpy_ms_p50"]) == {"depth_map", "event_frame", "normalise"}
+    # each input made on its branch's thread, beside every input made first
+    assert res["end_to_end_vs_inputs_first"] == pytest.approx(
+        res["end_to_end_fps"] / res["end_to_end_inputs_first_fps"]
+    )
     # the blocked-layout graph (runtime.blocked_layout): EfficientNet-B0's 16 SE blocks per
     # encoder rewritten, timed beside the file's own graph in the same branch sessions
     assert res["session"]["blocked_layout"] is True

@@ -164,6 +164,9 @@ def run(args: argparse.Namespace) -> int:
         f"{100 * res['preprocess_overhead_ratio']:+.1f}%",
         f"end to end   {res['end_to_end_fps']:.1f} FPS (depth map {pre['depth_map']:.2f} ms, event frame "
         f"{pre['event_frame']:.2f} ms, normalise {pre['normalise']:.2f} ms; {events} events/window)",
+        f"             {res['end_to_end_vs_inputs_first']:.3f}x every input made first "
+        f"({res['end_to_end_inputs_first_fps']:.1f} FPS), {res['end_to_end_vs_serial']:.2f}x the "
+        f"numpy passes ({res['end_to_end_serial_fps']:.1f} FPS)",
     ]
     lat = res["scan_latency_ms"]
     lines.append(

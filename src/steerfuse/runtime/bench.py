@@ -8,9 +8,10 @@ the runner's preprocessing (numpy + onnxruntime only; the PyTorch comparison liv
   hits both alike;
 - end to end: what the car does per scan: the new scan's depth map, the event frame of the
   window, normalisation and inference (the previous scan's depth map is kept from before),
-  the runner's way (the compiled kernels, every input first, then the model); beside it,
-  interleaved, the same work as the runner did before issue 17 (the numpy passes, the
-  branch sessions of the file's graph as it is);
+  the runner's way (the compiled kernels, each input made on the thread of the branch that
+  reads it: `SteeringRunner.infer_made`); beside it, interleaved, the same kernels with every
+  input made first, and the same work as the runner did before issue 17 (the numpy passes,
+  every input first, the branch sessions of the file's graph as it is);
   each step's time is the latency from the scan's arrival to the steering (p50, p99, and
   the share of scans slower than the scan period);
 - baselines, interleaved with the configured session: the runner's branch sessions without
@@ -172,7 +173,13 @@ def benchmark(
     def checks() -> None:
         runner.feed(depth, events)
 
-    def car_step() -> None:  # the runner's way (`predict` with the previous depth map kept)
+    def car_step() -> None:  # the runner's way (`predict` with the previous depth map kept):
+        runner.infer_made(  # each input made on the thread of its branch
+            lambda: runner.depth_input(depth_a, runner.depth_map(scan_b)),
+            lambda: runner.events_input(runner.event_frame(x, y, p, t, 0, WINDOW_NS)),
+        )
+
+    def inputs_first_step() -> None:  # the same kernels, every input made before the model
         d = runner.depth_map(scan_b)
         f = runner.event_frame(x, y, p, t, 0, WINDOW_NS)
         dd, ee = runner.model_inputs(depth_a, d, f)
@@ -194,6 +201,7 @@ def benchmark(
     # round: under load the first block of a round measurably fares better than the last
     timed = {"model": bare, "runner": wrapped, "end_to_end": car_step, **other_fns}
     timed["end_to_end_serial"] = serial_step
+    timed["end_to_end_inputs_first"] = inputs_first_step
     samples: dict[str, list[float]] = {k: [] for k in timed}
     order = np.random.default_rng(0)
     names = list(timed)
@@ -228,6 +236,7 @@ def benchmark(
 
     model, wrapper, e2e = _ms(bare_s), _ms(runner_s), _ms(e2e_s)
     serial = _ms(samples["end_to_end_serial"])
+    inputs_first = _ms(samples["end_to_end_inputs_first"])
     fps = 1e3 / model["mean"]
     e2e_fps = 1e3 / e2e["mean"]
     alone = {k: 1e3 / _ms(v)["mean"] for k, v in other_s.items()}
@@ -261,6 +270,10 @@ def benchmark(
         # the model), interleaved in the same loop
         "end_to_end_serial_fps": 1e3 / serial["mean"],
         "end_to_end_vs_serial": serial["mean"] / e2e["mean"],
+        # the runner's kernels with every input made before the model (the runner's way until
+        # each branch made its own input), interleaved too
+        "end_to_end_inputs_first_fps": 1e3 / inputs_first["mean"],
+        "end_to_end_vs_inputs_first": inputs_first["mean"] / e2e["mean"],
         "end_to_end_latency_ms_p50": e2e["p50"],
         "end_to_end_latency_ms_p99": e2e["p99"],
         # scan arrival -> steering, preprocessing included, against the 25 ms scan period

@@ -18,7 +18,8 @@ run in parallel and keeps one session. numpy + onnxruntime + onnx (no torch).
 
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
+from collections.abc import Callable, Mapping
+from concurrent.futures import ThreadPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -141,6 +142,34 @@ class BranchedSession:
             return [np.concatenate(parts) for parts in zip(*runs, strict=True)]
         return self._run(output_names, input_feed)
 
+    def run_made(
+        self, output_names, makers: Mapping[str, Callable[[], np.ndarray]]
+    ) -> list[np.ndarray]:
+        """Like `run` on `{name: maker() for name, maker in makers.items()}`, each input made on
+        the thread that runs its branch: with `parallel`, one branch's input is made while the
+        other's is made or already runs, instead of one thread making every input while the
+        other core waits. The first maker's branch runs on the calling thread (give it the
+        input that takes longest to make: the worker thread starts later). Batch-1 parts: each
+        maker returns one sample."""
+        if self._pool is None:
+            return self.run(output_names, {name: make() for name, make in makers.items()})
+        sessions = {name: (tensors, sess) for name, tensors, sess in self._branches}
+        if set(makers) != set(sessions):
+            raise ValueError(f"makers for {sorted(makers)}, the branches read {sorted(sessions)}")
+
+        def branch(name: str) -> list[np.ndarray]:
+            tensors, sess = sessions[name]
+            return sess.run(tensors, {name: makers[name]()})
+
+        here, *others = makers
+        pending = {name: self._pool.submit(branch, name) for name in others}
+        try:
+            results = {here: branch(here)}
+        finally:  # every branch has stopped before a maker's error surfaces
+            wait(pending.values())
+        results.update((name, p.result()) for name, p in pending.items())
+        return self._head_outputs(output_names, [results[name] for name, _, _ in self._branches])
+
     def _run(self, output_names, input_feed) -> list[np.ndarray]:
         jobs = [(tensors, sess, {name: input_feed[name]}) for name, tensors, sess in self._branches]
         if self._pool is None:
@@ -149,9 +178,13 @@ class BranchedSession:
             pending = [self._pool.submit(sess.run, tensors, f) for tensors, sess, f in jobs[1:]]
             first = jobs[0][1].run(jobs[0][0], jobs[0][2])
             results = [first, *(p.result() for p in pending)]
+        return self._head_outputs(output_names, results)
+
+    def _head_outputs(self, output_names, results: list[list[np.ndarray]]) -> list[np.ndarray]:
+        """The head run on the branches' `results` (in branch order)."""
         handed = {
             t: value
-            for (tensors, _, _), values in zip(jobs, results, strict=True)
+            for (_, tensors, _), values in zip(self._branches, results, strict=True)
             for t, value in zip(tensors, values, strict=True)
         }
         by_name = dict(zip(self.cut.outputs, self._head.run(None, handed), strict=True))

@@ -10,6 +10,7 @@ data fails as one clear `SteerfuseError` rather than deep inside onnxruntime.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -258,22 +259,64 @@ class SteeringRunner:
     ) -> tuple[np.ndarray, np.ndarray]:
         """Stored depth maps of scans k, k+1 and the stored frame -> normalised batch of one
         (`normalise_pair`; `fast`: the events by the compiled kernel where the runner has one)."""
+        return (
+            self.depth_input(depth_prev, depth_curr, fast=fast),
+            self.events_input(frame, fast=fast),
+        )
+
+    def depth_input(
+        self, depth_prev: np.ndarray, depth_curr: np.ndarray, *, fast: bool = True
+    ) -> np.ndarray:
+        """The normalised depth input (1, 2, H, W) of stored maps k, k+1 (`fast`: by the
+        table lookup of `normalise.normalised_depth_table`, the same values)."""
         table = self._depth_table if fast else None
         same = depth_prev.shape == depth_curr.shape
         if table is not None and same and depth_prev.dtype == depth_curr.dtype == np.uint8:
-            depth = np.empty((2, *depth_prev.shape), np.float32)  # the same values, one pass each
-            np.take(table, depth_prev, out=depth[0])
-            np.take(table, depth_curr, out=depth[1])
-        else:
-            depth = normalise_depth(depth_to_float(np.stack([depth_prev, depth_curr])), self._stats)
+            depth = np.empty((1, 2, *depth_prev.shape), np.float32)  # one pass each
+            np.take(table, depth_prev, out=depth[0, 0])
+            np.take(table, depth_curr, out=depth[0, 1])
+            return depth
+        return normalise_depth(depth_to_float(np.stack([depth_prev, depth_curr])), self._stats)[
+            None
+        ]
+
+    def events_input(self, frame: np.ndarray, *, fast: bool = True) -> np.ndarray:
+        """The normalised events input (1, C, H, W) of a stored frame (`fast`: the compiled
+        kernel where the runner has one)."""
         if (
             fast
             and self._fast is not None
             and frame.shape == self._events_shape
             and frame.dtype == self._spec.dtype
         ):
-            return depth[None], self._fast.normalised(frame)
-        return depth[None], normalise_events(frame_to_float(frame, self._spec), self._stats)[None]
+            return self._fast.normalised(frame)
+        return normalise_events(frame_to_float(frame, self._spec), self._stats)[None]
+
+    def infer_made(
+        self, make_depth: Callable[[], np.ndarray], make_events: Callable[[], np.ndarray]
+    ) -> np.ndarray:
+        """`infer(make_depth(), make_events())` of one sample. Where the session runs its
+        encoder branches at once (`BranchedSession.run_made`), each input is made and checked
+        on the thread of the branch that reads it: the depth branch runs while the event
+        frame is still being made (issue 17)."""
+        run_made = getattr(self.session, "run_made", None)
+        if run_made is None or not self.session.parallel:
+            return self.infer(make_depth(), make_events())
+
+        def checked(name: str, make: Callable[[], np.ndarray], shape) -> Callable[[], np.ndarray]:
+            def made() -> np.ndarray:
+                array = self._check_tensor(name, make(), shape)
+                if array.shape[0] != 1:
+                    raise SteerfuseError(f"{name} holds {array.shape[0]} samples, made inputs one")
+                return array
+
+            return made
+
+        makers = {  # the event frame takes longest: made on this thread, which starts first
+            INPUT_EVENTS: checked("events", make_events, self._events_shape),
+            INPUT_DEPTH: checked("depth", make_depth, self._depth_shape),
+        }
+        return run_made(self._output, makers)[0]
 
     def predict(
         self,
@@ -288,8 +331,11 @@ class SteeringRunner:
     ) -> float:
         """Steering (degrees, positive = left) at scan k+1 from scans k, k+1 and the raw events
         between their stamps (t_start_ns = stamp of scan k, t_end_ns = stamp of scan k+1)."""
-        frame = self.event_frame(x, y, polarity, t_ns, t_start_ns, t_end_ns)
-        depth, events = self.model_inputs(
-            self.depth_map(ranges_prev), self.depth_map(ranges_curr), frame
-        )
-        return float(self.infer(depth, events)[0])
+
+        def events() -> np.ndarray:
+            return self.events_input(self.event_frame(x, y, polarity, t_ns, t_start_ns, t_end_ns))
+
+        def depth() -> np.ndarray:
+            return self.depth_input(self.depth_map(ranges_prev), self.depth_map(ranges_curr))
+
+        return float(self.infer_made(depth, events)[0])
