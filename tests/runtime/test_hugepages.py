@@ -3,6 +3,7 @@ page-by-page reference, the kernel's answer on this machine, and sessions that p
 
 from __future__ import annotations
 
+import functools
 import json
 import mmap
 import os
@@ -74,7 +75,10 @@ def test_switched_off_touches_nothing_and_says_so() -> None:
     assert pages == HugePages(reason="switched off (runtime.huge_pages: false)")
 
 
+@functools.cache
 def _kernel_can_collapse() -> bool:
+    """Whether this kernel collapses a fresh private mapping when asked directly (libc's
+    madvise, not the module under test): Linux 6.1+, THP not `never`, no sandbox refusing it."""
     if not sys.platform.startswith("linux"):
         return False
     release = re.match(r"(\d+)\.(\d+)", os.uname().release)
@@ -83,7 +87,23 @@ def _kernel_can_collapse() -> bool:
             mode = fh.read()
     except OSError:
         return False
-    return bool(release) and tuple(map(int, release.groups())) >= (6, 1) and "[never]" not in mode
+    if not release or tuple(map(int, release.groups())) < (6, 1) or "[never]" in mode:
+        return False
+    import ctypes
+
+    libc = ctypes.CDLL(None, use_errno=True)
+    libc.madvise.argtypes = [ctypes.c_void_p, ctypes.c_size_t, ctypes.c_int]
+    area = mmap.mmap(-1, 2 * HUGE_PAGE, flags=mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS)
+    try:
+        view = (ctypes.c_char * len(area)).from_buffer(area)
+        base = ctypes.addressof(view)
+        page = (base + HUGE_PAGE - 1) // HUGE_PAGE * HUGE_PAGE
+        ctypes.memset(base, 1, len(area))
+        ok = libc.madvise(page, HUGE_PAGE, 25) == 0  # MADV_COLLAPSE, a page inside the area
+        del view
+    finally:
+        area.close()
+    return ok
 
 
 def _huge_kib(address: int) -> int:
