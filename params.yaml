@@ -273,7 +273,8 @@ runtime:
   optimized_dir: null         # folder caching onnxruntime's optimised graph for this CPU
   target_ratio: 1.12          # slower CPU: pass = end to end >= this x plain model alone
   warmup: 5                   # untimed runs before each block of timed runs
-  repetitions: 50
+  repetitions: 200            # timed runs per configuration: at 50 the pass flipped in 1 of 5 runs
+                              # on the 2-core VM, at 200 none of 4 did (README, issue 17)
   bench_block: 25             # sessions interleaved in blocks of 25 timed runs (runtime/bench.py)
   bench_events_per_window: 50000  # synthetic events in one 25 ms window (DAVIS346 ~2 M ev/s)
   torch_eager: true           # PyTorch eager beside onnxruntime when torch is installed
