@@ -184,7 +184,8 @@ def test_sessions_on_huge_pages_predict_exactly_what_small_pages_do(workspace) -
 
 def test_a_page_the_kernel_refuses_leaves_the_others_collapsed() -> None:
     """Three aligned huge pages whose middle one is unmapped: the outer two collapse, the hole
-    is counted as refused (one madvise over all three would stop at the hole)."""
+    is counted as refused (one madvise over all three collapses the two as well, but answers
+    ENOMEM alone: no count of what it did)."""
     if not _kernel_can_collapse():
         pytest.skip("no MADV_COLLAPSE here")
     import ctypes

@@ -120,7 +120,8 @@ def _collapse_page(libc: ctypes.CDLL, page: int) -> int:
 
 def collapse(ranges: list[Range], result: HugePages) -> None:
     """Ask the kernel to put each 2 MiB-aligned page of `ranges` on a huge page, one call per
-    page: a call over many stops at the first page it cannot collapse."""
+    page: a call over many collapses what it can but answers only its last failure (ENOMEM
+    for a hole, EAGAIN for a busy page), so what was collapsed is counted page by page."""
     libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
     libc.madvise.argtypes = [ctypes.c_void_p, ctypes.c_size_t, ctypes.c_int]
     libc.madvise.restype = ctypes.c_int
