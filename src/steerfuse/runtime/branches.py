@@ -151,41 +151,40 @@ class BranchedSession:
         other core waits. The first maker's branch runs on the calling thread (give it the
         input that takes longest to make: the worker thread starts later). Batch-1 parts: each
         maker returns one sample."""
-        if self._pool is None:
-            return self.run(output_names, {name: make() for name, make in makers.items()})
+        reads = [name for name, _, _ in self._branches]
+        if set(makers) != set(reads):
+            raise ValueError(f"makers for {sorted(makers)}, the branches read {sorted(reads)}")
+        return self._run_branches(output_names, makers)
+
+    def _run(self, output_names, input_feed) -> list[np.ndarray]:
+        given = {name: (lambda v=input_feed[name]: v) for name, _, _ in self._branches}
+        return self._run_branches(output_names, given)
+
+    def _run_branches(
+        self, output_names, makers: Mapping[str, Callable[[], np.ndarray]]
+    ) -> list[np.ndarray]:
+        """Each branch on its input `makers[name]()`, the first maker's on this thread and the
+        others on the pool's at once (`parallel`; else one after the other), then the head."""
         sessions = {name: (tensors, sess) for name, tensors, sess in self._branches}
-        if set(makers) != set(sessions):
-            raise ValueError(f"makers for {sorted(makers)}, the branches read {sorted(sessions)}")
 
         def branch(name: str) -> list[np.ndarray]:
             tensors, sess = sessions[name]
             return sess.run(tensors, {name: makers[name]()})
 
-        here, *others = makers
-        pending = {name: self._pool.submit(branch, name) for name in others}
-        try:
-            results = {here: branch(here)}
-        finally:  # every branch has stopped before a maker's error surfaces
-            wait(pending.values())
-        results.update((name, p.result()) for name, p in pending.items())
-        return self._head_outputs(output_names, [results[name] for name, _, _ in self._branches])
-
-    def _run(self, output_names, input_feed) -> list[np.ndarray]:
-        jobs = [(tensors, sess, {name: input_feed[name]}) for name, tensors, sess in self._branches]
         if self._pool is None:
-            results = [sess.run(tensors, f) for tensors, sess, f in jobs]
+            results = {name: branch(name) for name in makers}
         else:
-            pending = [self._pool.submit(sess.run, tensors, f) for tensors, sess, f in jobs[1:]]
-            first = jobs[0][1].run(jobs[0][0], jobs[0][2])
-            results = [first, *(p.result() for p in pending)]
-        return self._head_outputs(output_names, results)
-
-    def _head_outputs(self, output_names, results: list[list[np.ndarray]]) -> list[np.ndarray]:
-        """The head run on the branches' `results` (in branch order)."""
+            here, *others = makers
+            pending = {name: self._pool.submit(branch, name) for name in others}
+            try:
+                results = {here: branch(here)}
+            finally:  # every branch has stopped before an error surfaces
+                wait(pending.values())
+            results.update((name, p.result()) for name, p in pending.items())
         handed = {
             t: value
-            for (_, tensors, _), values in zip(self._branches, results, strict=True)
-            for t, value in zip(tensors, values, strict=True)
+            for name, (tensors, _) in sessions.items()
+            for t, value in zip(tensors, results[name], strict=True)
         }
         by_name = dict(zip(self.cut.outputs, self._head.run(None, handed), strict=True))
         return [by_name[name] for name in (output_names or self.cut.outputs)]

@@ -17,7 +17,6 @@ numpy-free, torch-free: ctypes and /proc only.
 from __future__ import annotations
 
 import ctypes
-import ctypes.util
 import errno
 import os
 import sys
@@ -122,7 +121,7 @@ def collapse(ranges: list[Range], result: HugePages) -> None:
     """Ask the kernel to put each 2 MiB-aligned page of `ranges` on a huge page, one call per
     page: a call over many collapses what it can but answers only its last failure (ENOMEM
     for a hole, EAGAIN for a busy page), so what was collapsed is counted page by page."""
-    libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+    libc = ctypes.CDLL(None, use_errno=True)  # the process's own libc (no library search)
     libc.madvise.argtypes = [ctypes.c_void_p, ctypes.c_size_t, ctypes.c_int]
     libc.madvise.restype = ctypes.c_int
     errors: set[str] = set()
@@ -143,10 +142,8 @@ def collapsed_allocations(enabled: bool = True) -> Iterator[HugePages]:
     """Collapse the private anonymous memory allocated inside the block onto huge pages
     (`enabled` False: do nothing, `reason` says so)."""
     result = HugePages()
-    reason = None if enabled else "switched off (runtime.huge_pages: false)"
-    reason = reason or _unavailable()
-    if reason is not None:
-        result.reason = reason
+    result.reason = _unavailable() if enabled else "switched off (runtime.huge_pages: false)"
+    if result.reason is not None:
         yield result
         return
     before = _read_maps()

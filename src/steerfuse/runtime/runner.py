@@ -300,7 +300,7 @@ class SteeringRunner:
         on the thread of the branch that reads it: the depth branch runs while the event
         frame is still being made (issue 17)."""
         run_made = getattr(self.session, "run_made", None)
-        if run_made is None or not self.session.parallel:
+        if run_made is None:  # one session: nothing runs beside the inputs' making
             return self.infer(make_depth(), make_events())
 
         def checked(name: str, make: Callable[[], np.ndarray], shape) -> Callable[[], np.ndarray]:
