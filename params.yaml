@@ -56,6 +56,25 @@ sim:
     random_min_straight_m: 0.0
     sharp_corner_max_turn_deg: 90.0
     random_clearance_m: 0.3
+    # circuit layouts (track `circuit` + seed): a real circuit's plan at 1:10; the lap length
+    # is kept short so that a closed-loop drive stays affordable (full length: 320-460 m)
+    circuit_length_m: 150.0
+    circuit_corners: [9, 14]          # corners per lap (polygon vertices)
+    circuit_inner_fraction: 0.45      # vertices at (fraction .. 1) x the outermost distance
+    circuit_hairpin_radius_m: [1.25, 1.8]  # corners turning > sharp_corner_max_turn_deg
+    circuit_tight_radius_m: [0.8, 1.2]     # tight bends at the fold radius (sharp inner wall)
+    circuit_tight_share: 0.35         # share of the other corners that are tight bends
+    circuit_corner_radius_m: [1.5, 10.0]   # the rest: bends to sweepers (log-uniform)
+    circuit_min_straight_m: 0.0
+    circuit_chicane_share: 0.35       # share of the straights broken by a chicane
+    circuit_chicane_radius_m: [1.0, 2.5]
+    circuit_chicane_angle_deg: [20.0, 45.0]
+    circuit_chicane_margin_m: 2.0     # straight left before and after a chicane
+    # centreline CSV tracks (`track: path.csv`, f1tenth_racetracks layout)
+    file_min_points: 10
+    file_close_factor: 5.0            # closed: last -> first gap <= this x the median spacing
+    file_curvature_smoothing_m: 0.15  # Gaussian sigma of the centreline the curvature is taken on
+    wall_piece_max_m: 120.0           # longer walls: in pieces, each its own texture strip
     room_margin_m: 4.0
     room_height_m: 3.5
   textures:

@@ -30,6 +30,10 @@ COMMANDS: dict[str, tuple[str, str] | dict[str, tuple[str, str]]] = {
         "simulate",
         "write one simulated recording (ROS1 bag or ROS2 folder) like the car's",
     ),
+    "track": (
+        "track",
+        "write a track (built-in, seeded, or a scaled CSV) as a centreline CSV, with its figures",
+    ),
     "export": (
         "export",
         "a trained row -> exports/NAME.onnx (parity-checked, metadata, optional INT8)",

@@ -72,7 +72,14 @@ def drive(
     limit_s = cfg.max_duration_s if duration_s is None else duration_s
     latency = None if cfg.latency == "measured" else cfg.latency_s
     sim_params = drive_params(params)
-    with Simulator(sim_params, seed=start.seed, track=start.track, camera=camera) as sim:
+    with Simulator(
+        sim_params,
+        seed=start.seed,
+        track=start.track,
+        camera=camera,
+        track_scale=start.track_scale,
+        reverse=start.reverse,
+    ) as sim:
         route = sim.route
         log = DriveLog(start.track, start.seed, route.length, laps)
         log.walls = (sim.track.walls.a.copy(), sim.track.walls.b.copy())

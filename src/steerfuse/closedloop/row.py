@@ -24,7 +24,7 @@ from steerfuse.config.drive import DriveStart
 from steerfuse.errors import SteerfuseError
 from steerfuse.runtime.runner import SteeringRunner
 from steerfuse.runtime.session import SessionConfig
-from steerfuse.sim.track import track_names
+from steerfuse.sim.track import check_track_spec
 
 EXPERT = "expert"
 
@@ -52,10 +52,9 @@ def row_outputs(params: Params, name: str, out: str | Path | None, root: Path) -
 
 
 def check_starts(starts: tuple[DriveStart, ...]) -> None:
-    known = track_names()
+    """Each start's track is built in or an existing .csv, and its scale applies."""
     for s in starts:
-        if s.track not in known:
-            raise SteerfuseError(f"unknown track {s.track!r} (known: {', '.join(known)})")
+        check_track_spec(s.track, s.track_scale)
 
 
 def drive_row(

@@ -16,7 +16,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     who.add_argument("--model", metavar="FILE", help="an exported .onnx model")
     who.add_argument("--expert", action="store_true", help="the simulator's pure pursuit")
     parser.add_argument("--name", help="row name (default: the model file's stem, or expert)")
-    parser.add_argument("--track", help="one start on this track instead of drive.starts")
+    parser.add_argument(
+        "--track",
+        help="one start on this track instead of drive.starts: a named layout, 'random', "
+        "'circuit' or a centreline .csv",
+    )
+    parser.add_argument(
+        "--track-scale", type=float, metavar="X", help="a .csv track's coordinates and widths x X"
+    )
+    parser.add_argument(
+        "--reverse",
+        action="store_true",
+        default=None,
+        help="drive that track against its direction (default: the seed's; a .csv: its own)",
+    )
     parser.add_argument("--seed", type=int, help="the seed of that start (default 0)")
     length = parser.add_mutually_exclusive_group()
     length.add_argument("--laps", type=int, metavar="N", help="laps per drive (default drive.laps)")
@@ -43,7 +56,19 @@ def run(args: argparse.Namespace) -> int:
     params = load_params(args.params)
     starts = None
     if args.track is not None or args.seed is not None:
-        starts = (DriveStart(args.track or params.drive.starts[0].track, args.seed or 0),)
+        scale = 1.0 if args.track_scale is None else args.track_scale
+        if not scale > 0:
+            raise SteerfuseError(f"--track-scale must be positive, got {scale}")
+        starts = (
+            DriveStart(
+                args.track or params.drive.starts[0].track,
+                args.seed or 0,
+                track_scale=scale,
+                reverse=args.reverse,
+            ),
+        )
+    elif args.track_scale is not None or args.reverse is not None:
+        raise SteerfuseError("--track-scale and --reverse need --track (or --seed)")
     if args.laps is not None and args.laps < 1:
         raise SteerfuseError(f"--laps must be a positive integer, got {args.laps}")
     if args.duration is not None and not args.duration > 0:

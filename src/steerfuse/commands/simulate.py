@@ -14,7 +14,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--duration", type=float, metavar="SECONDS", help="recording length, idle seconds included"
     )
     parser.add_argument(
-        "--track", metavar="NAME", help="a named layout or 'random' (default: random)"
+        "--track",
+        metavar="NAME",
+        help="a named layout, 'random', 'circuit' or a centreline .csv (default: random)",
+    )
+    parser.add_argument(
+        "--track-scale", type=float, metavar="X", help="a .csv track's coordinates and widths x X"
+    )
+    parser.add_argument(
+        "--reverse",
+        action="store_true",
+        default=None,
+        help="drive the track against its direction (default: the seed's; a .csv: its own)",
     )
     parser.add_argument(
         "--sequence",
@@ -43,10 +54,11 @@ def run(args: argparse.Namespace) -> int:
     from steerfuse.config import DEFAULT_PARAMS, load_params
     from steerfuse.errors import SteerfuseError
     from steerfuse.progress import Progress
-    from steerfuse.sim.track import track_names
+    from steerfuse.sim.track import check_track_spec
 
     params = load_params(args.params, missing_ok=args.params == str(DEFAULT_PARAMS))
     seed, duration, track = args.seed, args.duration, args.track
+    scale, reverse = args.track_scale, args.reverse
     if args.sequence is not None:
         match = [s for s in params.sequences if s.name == args.sequence]
         if not match:
@@ -57,14 +69,17 @@ def run(args: argparse.Namespace) -> int:
         seq = match[0]
         seed = seq.seed if seed is None else seed
         duration = seq.duration_s if duration is None else duration
-        track = seq.track if track is None else track
+        if track is None:  # the entry's track with its options
+            track = seq.track
+            scale = seq.track_scale if scale is None else scale
+            reverse = seq.reverse if reverse is None else reverse
     if seed is None or duration is None:
         raise SteerfuseError("give --seed and --duration (or --sequence NAME)")
     track = track or "random"
     if not math.isfinite(duration) or duration <= 0:
         raise SteerfuseError(f"--duration must be a positive number of seconds, got {duration}")
-    if track not in track_names():
-        raise SteerfuseError(f"unknown track {track!r} (known: {', '.join(track_names())})")
+    scale = 1.0 if scale is None else scale
+    check_track_spec(track, scale)
     out = Path(args.out)
     flavour = args.format or params.sim.output.format
     storage = args.storage or params.sim.output.storage
@@ -99,6 +114,8 @@ def run(args: argparse.Namespace) -> int:
                 flavour=flavour,
                 storage=storage,
                 on_second=bar.update,
+                track_scale=scale,
+                reverse=reverse,
             )
     except OSError as exc:
         raise SteerfuseError(f"cannot write ({exc.strerror or exc})", file=str(out)) from None

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -68,9 +69,13 @@ class Sequence:
     split: Literal["train", "test"]
     seed: int = 0
     duration_s: float = 10.0
-    track: str = "random"
+    track: str = "random"  # a built-in name or a centreline .csv (f1tenth_racetracks layout)
     bag: str | None = None
+    track_scale: float = 1.0  # a .csv track's coordinates and widths times this
+    reverse: bool | None = None  # direction of travel; None: the seed's (a .csv: its own)
 
     def __post_init__(self) -> None:
         if self.duration_s <= 0:
             raise ValueError(f"sequence {self.name}: duration_s must be positive")
+        if not (math.isfinite(self.track_scale) and self.track_scale > 0):
+            raise ValueError(f"sequence {self.name}: track_scale must be a positive number")

@@ -15,8 +15,18 @@ from typing import Literal
 
 @dataclass(frozen=True)
 class DriveStart:
+    """A start: `track` is a built-in name (`circuit`: a seeded circuit layout) or a
+    centreline .csv; `track_scale` multiplies a .csv's coordinates and widths; `reverse`
+    sets the direction of travel (None: drawn from the seed; a .csv: its own direction)."""
+
     track: str
     seed: int
+    track_scale: float = 1.0
+    reverse: bool | None = None
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.track_scale) and self.track_scale > 0):
+            raise ValueError("track_scale must be a positive number")
 
 
 @dataclass(frozen=True)

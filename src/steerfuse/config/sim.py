@@ -37,6 +37,29 @@ class WorldParams:
     # a barrier corner sharper than 90 deg does not exist: a tighter hairpin rounds its end
     sharp_corner_max_turn_deg: float = 90.0
     random_clearance_m: float = 0.3  # thinnest barrier between two stretches (one air duct / board)
+    # Circuit layouts (track `circuit`): a real circuit's plan at 1:10 (320-460 m a lap at
+    # full length); the default lap keeps a closed-loop drive affordable
+    circuit_length_m: float = 150.0
+    circuit_corners: tuple[int, int] = (9, 14)  # polygon vertices = corners per lap
+    circuit_inner_fraction: float = 0.45  # vertices at (fraction .. 1) x the outermost distance
+    # corners turning more than sharp_corner_max_turn_deg: hairpins, just outside the fold
+    # radius (half width + half a barrier), so the barrier's end stays a rounded board
+    circuit_hairpin_radius_m: tuple[float, float] = (1.25, 1.8)
+    circuit_tight_radius_m: tuple[float, float] = (0.8, 1.2)  # tight bends at the fold radius
+    circuit_tight_share: float = 0.35  # share of the other corners that are tight bends
+    circuit_corner_radius_m: tuple[float, float] = (1.5, 10.0)  # the rest: bends to sweepers
+    circuit_min_straight_m: float = 0.0  # between two corners
+    circuit_chicane_share: float = 0.35  # share of the straights broken by a chicane
+    circuit_chicane_radius_m: tuple[float, float] = (1.0, 2.5)
+    circuit_chicane_angle_deg: tuple[float, float] = (20.0, 45.0)  # first and last turn
+    circuit_chicane_margin_m: float = 2.0  # straight left before and after a chicane
+    # Centreline CSV tracks (f1tenth_racetracks layout)
+    file_min_points: int = 10
+    file_close_factor: float = 5.0  # closed: last->first gap <= this x the median spacing
+    file_curvature_smoothing_m: float = 0.15  # Gaussian sigma on the centreline for curvature
+    # walls longer than this are split into pieces, each its own texture strip (cv2.remap
+    # takes at most 32767 texels a row: 163 m at textures.wall_texel_m = 5 mm)
+    wall_piece_max_m: float = 120.0
     room_margin_m: float = 4.0  # distance from the track's outer wall to the hall's walls
     room_height_m: float = 3.5  # hall wall height; above it the ceiling
 
@@ -49,6 +72,33 @@ class WorldParams:
                 raise ValueError(f"{name} must be (low, high) with 0 < low <= high")
         if self.random_corners[0] < 3 or not 0 < self.random_inner_fraction <= 1:
             raise ValueError("random_corners needs >= 3; random_inner_fraction in (0, 1]")
+        for name in (
+            "circuit_corners",
+            "circuit_hairpin_radius_m",
+            "circuit_tight_radius_m",
+            "circuit_corner_radius_m",
+            "circuit_chicane_radius_m",
+            "circuit_chicane_angle_deg",
+        ):
+            lo, hi = getattr(self, name)
+            if not 0 < lo <= hi:
+                raise ValueError(f"{name} must be (low, high) with 0 < low <= high")
+        if self.circuit_corners[0] < 3 or not 0 < self.circuit_inner_fraction <= 1:
+            raise ValueError("circuit_corners needs >= 3; circuit_inner_fraction in (0, 1]")
+        for name in ("circuit_tight_share", "circuit_chicane_share"):
+            if not 0 <= getattr(self, name) <= 1:
+                raise ValueError(f"{name} must lie in [0, 1]")
+        positive = (
+            "circuit_length_m",
+            "file_close_factor",
+            "file_curvature_smoothing_m",
+            "wall_piece_max_m",
+        )
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be positive")
+        if self.file_min_points < 3:
+            raise ValueError("file_min_points must be >= 3")
 
 
 @dataclass(frozen=True)

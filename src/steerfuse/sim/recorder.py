@@ -78,6 +78,8 @@ def record(
     flavour: str | None = None,
     storage: str | None = None,
     on_second: Callable[[], None] | None = None,
+    track_scale: float = 1.0,
+    reverse: bool | None = None,
 ) -> RecordStats:
     """Simulate `duration_s` seconds and write them to `out` (which must not exist);
     `on_second` is called after each simulated second (progress)."""
@@ -85,7 +87,7 @@ def record(
     flavour = flavour or params.sim.output.format
     storage = storage or params.sim.output.storage
     stats = RecordStats(duration_s=duration_s)
-    with Simulator(params, seed, track) as sim:
+    with Simulator(params, seed, track, track_scale=track_scale, reverse=reverse) as sim:
         _record(params, sim, out, duration_s, flavour, storage, stats, on_second)
     stats.wall_s = time.perf_counter() - wall0
     return stats

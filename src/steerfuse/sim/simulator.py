@@ -20,7 +20,7 @@ from steerfuse.sim.controller import Route
 from steerfuse.sim.events import EventSensor, concat_raw, empty_events
 from steerfuse.sim.lidar import Lidar
 from steerfuse.sim.rig import CameraRig, RemoteRig, Trajectory
-from steerfuse.sim.track import Track, build_track
+from steerfuse.sim.track import Track, is_track_file, load_track
 from steerfuse.sim.vehicle import Vehicle, VehicleState
 
 
@@ -66,10 +66,24 @@ def camera_poses(params: Params) -> tuple[CameraPose, CameraPose]:
     return CameraPose(tuple(nominal.xyz_m), tuple(nominal.rpy_deg)), true
 
 
+def track_rng(seed: int) -> np.random.Generator:
+    """The generator a `Simulator(params, seed)` draws its (random or circuit) layout from."""
+    return np.random.default_rng(np.random.SeedSequence(seed).spawn(6)[0])
+
+
 class Simulator:
     def __init__(
-        self, params: Params, seed: int, track: str = "random", *, camera: bool = True
+        self,
+        params: Params,
+        seed: int,
+        track: str = "random",
+        *,
+        camera: bool = True,
+        track_scale: float = 1.0,
+        reverse: bool | None = None,
     ) -> None:
+        """`track`: a built-in name or a centreline CSV (times `track_scale`); `reverse`:
+        the direction of travel (None: drawn from the seed, or a CSV's own direction)."""
         self.params = params
         self.seed = seed
         self.camera = camera
@@ -77,9 +91,18 @@ class Simulator:
         seeds = np.random.SeedSequence(seed).spawn(6)
         self._seeds = seeds
         self.policy_seed = seeds[5]  # for whoever drives: the recorder's controller noise
-        self.track: Track = build_track(track, sim.world, np.random.default_rng(seeds[0]))
+        self.track: Track = load_track(
+            track,
+            sim.world,
+            np.random.default_rng(seeds[0]),
+            scale=track_scale,
+            min_half_width_m=params.drive.footprint.width_m / 2,
+        )
         start_rng = np.random.default_rng(seeds[2])
-        self.reverse = bool(start_rng.integers(0, 2))
+        drawn = bool(start_rng.integers(0, 2))
+        if reverse is None:
+            reverse = False if is_track_file(track) else drawn
+        self.reverse = bool(reverse)
         self.route = Route.from_track(self.track, self.reverse, sim.controller)
         self.start_s = float(start_rng.uniform(0.0, self.route.length))
         self.lidar_phase_s = float(start_rng.uniform(0.0, 1.0 / sim.lidar.rate_hz))

@@ -14,13 +14,18 @@ thickness (`clearance_m`) where they belong to different stretches of the track.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
+from pathlib import Path
 
 import cv2
 import numpy as np
 
 from steerfuse.config.sim import WorldParams
 from steerfuse.errors import SteerfuseError
+from steerfuse.sim.band import band_problem, band_walls
+from steerfuse.sim.centreline_csv import TrackFileError, read_centreline, write_centreline
+from steerfuse.sim.circuit import circuit_pieces
 
 # A piece is ("S", length_m) or ("A", radius_m, angle_deg); a length of None is solved for closure.
 Piece = tuple
@@ -78,10 +83,17 @@ LAYOUTS: dict[str, list[Piece]] = {
     ],
 }
 RANDOM = "random"
+CIRCUIT = "circuit"
 
 
 def track_names() -> list[str]:
-    return [*LAYOUTS, RANDOM]
+    """The built-in track names; any path ending in .csv is a centreline file besides."""
+    return [*LAYOUTS, RANDOM, CIRCUIT]
+
+
+def is_track_file(spec: str) -> bool:
+    """Whether a track name is a centreline CSV file (f1tenth_racetracks layout)."""
+    return str(spec).lower().endswith(".csv")
 
 
 @dataclass(frozen=True)
@@ -104,9 +116,19 @@ class Track:
     name: str
     points: np.ndarray  # (N, 2) centreline, counter-clockwise, spacing ~ds, not repeating the start
     curvature: np.ndarray  # (N,) 1/m, positive = left
-    walls: Segments  # left (inner) and right (outer) walls
+    walls: Segments  # left and right walls (a wall longer than wall_piece_max_m: in pieces)
     room: Segments  # the hall walls
     width: float
+    right: np.ndarray | None = None  # (N,) free width right of travel (None: width / 2)
+    left: np.ndarray | None = None  # (N,) ... and left
+
+    def widths(self) -> tuple[np.ndarray, np.ndarray]:
+        """(right, left) free width at each centreline point."""
+        const = np.full(len(self.points), self.width / 2)
+        return (
+            const if self.right is None else self.right,
+            const if self.left is None else self.left,
+        )
 
     @property
     def length(self) -> float:
@@ -302,15 +324,30 @@ def _simplify(poly: np.ndarray, tolerance: float) -> np.ndarray:
     return approx.reshape(-1, 2).astype(np.float64)
 
 
-def _segments(polygons: list[np.ndarray]) -> Segments:
+def _chains(poly: np.ndarray, max_length: float) -> list[np.ndarray]:
+    """A closed polygon as one or more open chains (point lists), each at most `max_length`."""
+    chain = np.vstack([poly, poly[:1]])
+    length = np.hypot(*np.diff(chain, axis=0).T)
+    total = float(length.sum())
+    if total <= max_length:
+        return [chain]
+    pieces = int(np.ceil(total / max_length))
+    s = np.concatenate([[0.0], np.cumsum(length)])
+    cut = np.searchsorted(s, total * np.arange(1, pieces) / pieces)
+    bounds = [0, *cut.tolist(), len(chain) - 1]
+    return [chain[a : b + 1] for a, b in itertools.pairwise(bounds) if b > a]
+
+
+def _segments(polygons: list[np.ndarray], max_length: float = np.inf) -> Segments:
+    """Segments of closed polygons; a polygon longer than `max_length` becomes several walls."""
     a, b, s0, wall, perims = [], [], [], [], []
-    for k, poly in enumerate(polygons):
-        nxt = np.roll(poly, -1, axis=0)
-        length = np.hypot(*(nxt - poly).T)
-        a.append(poly)
-        b.append(nxt)
+    chains = [c for poly in polygons for c in _chains(poly, max_length)]
+    for k, chain in enumerate(chains):
+        length = np.hypot(*np.diff(chain, axis=0).T)
+        a.append(chain[:-1])
+        b.append(chain[1:])
         s0.append(np.concatenate([[0.0], np.cumsum(length)[:-1]]))
-        wall.append(np.full(len(poly), k))
+        wall.append(np.full(len(chain) - 1, k))
         perims.append(length.sum())
     return Segments(
         np.vstack(a), np.vstack(b), np.concatenate(s0), np.concatenate(wall), np.array(perims)
@@ -387,11 +424,17 @@ def track_from_pieces(name: str, pieces: list[Piece], world: WorldParams) -> Tra
 
 
 def build_track(name: str, world: WorldParams, rng: np.random.Generator) -> Track:
-    """The named layout, or a seeded random one for `name == "random"`."""
+    """The named layout, a seeded random or circuit one, or a centreline CSV (scale 1)."""
     if name in LAYOUTS:
         return track_from_pieces(name, LAYOUTS[name], world)
+    if name == CIRCUIT:
+        return build_circuit(world, rng)
+    if is_track_file(name):
+        return track_from_csv(name, world)
     if name != RANDOM:
-        raise SteerfuseError(f"unknown track {name!r} (known: {', '.join(track_names())})")
+        raise SteerfuseError(
+            f"unknown track {name!r} (known: {', '.join(track_names())}, or a centreline .csv)"
+        )
     for _ in range(2000):
         pieces = _random_pieces(rng, world)
         if pieces is None:
@@ -404,15 +447,169 @@ def build_track(name: str, world: WorldParams, rng: np.random.Generator) -> Trac
     )
 
 
-def _track(name, points, curvature, walls, world: WorldParams) -> Track:
+def load_track(
+    spec: str,
+    world: WorldParams,
+    rng: np.random.Generator,
+    *,
+    scale: float = 1.0,
+    min_half_width_m: float = 0.0,
+) -> Track:
+    """Any track name: a built-in (scale must be 1) or a centreline CSV scaled by `scale`,
+    whose widths must all be at least `min_half_width_m` (the car's half width)."""
+    if not is_track_file(spec):
+        if scale != 1.0:
+            raise SteerfuseError(
+                f"track_scale applies to centreline CSV tracks only (track {spec!r})"
+            )
+        return build_track(spec, world, rng)
+    return track_from_csv(spec, world, scale=scale, min_half_width_m=min_half_width_m)
+
+
+def check_track_spec(spec: str, scale: float = 1.0) -> None:
+    """Fail early, in one line, on a name that is neither built in nor a CSV, or a bad scale."""
+    if not (np.isfinite(scale) and scale > 0):
+        raise SteerfuseError(f"track_scale must be a positive number, got {scale}")
+    if is_track_file(spec):
+        if not Path(spec).is_file():
+            raise SteerfuseError("track file not found", file=str(spec))
+        return
+    if spec not in track_names():
+        raise SteerfuseError(
+            f"unknown track {spec!r} (known: {', '.join(track_names())}, or a centreline .csv)"
+        )
+    if scale != 1.0:
+        raise SteerfuseError(f"track_scale applies to centreline CSV tracks only (track {spec!r})")
+
+
+# --- centreline tracks: files and circuits ----------------------------------------------
+def _resample(points: np.ndarray, right: np.ndarray, left: np.ndarray, ds: float):
+    """Evenly spaced points (about ds) along the closed polyline, the widths interpolated,
+    and the index of the input point each one follows."""
+    closed = np.vstack([points, points[:1]])
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(closed, axis=0).T))])
+    total = float(s[-1])
+    n = max(8, round(total / ds))
+    t = np.arange(n) * (total / n)
+    out = np.stack([np.interp(t, s, closed[:, 0]), np.interp(t, s, closed[:, 1])], axis=1)
+    r = np.interp(t, s, np.append(right, right[0]))
+    w = np.interp(t, s, np.append(left, left[0]))
+    source = np.minimum(np.searchsorted(s, t, side="right") - 1, len(points) - 1)
+    return out, r, w, source
+
+
+def smoothed_curvature(points: np.ndarray, sigma_m: float) -> np.ndarray:
+    """Signed curvature (1/m, positive = left) of the closed centreline after a periodic
+    Gaussian smoothing of sigma_m: what a file's jagged points mean for the speed profile."""
+    n = len(points)
+    seg = np.hypot(*(np.roll(points, -1, axis=0) - points).T)
+    ds = float(seg.mean())
+    half = min(int(np.ceil(4 * sigma_m / ds)), (n - 1) // 2)
+    x = np.arange(-half, half + 1) * ds
+    kernel = np.exp(-0.5 * (x / sigma_m) ** 2)
+    kernel /= kernel.sum()
+    idx = np.arange(-half, n + half) % n
+    smooth = np.stack([np.convolve(points[idx, k], kernel, "valid") for k in range(2)], axis=1)
+    d = np.roll(smooth, -1, axis=0) - smooth
+    heading = np.arctan2(d[:, 1], d[:, 0])
+    turn = np.angle(np.exp(1j * (heading - np.roll(heading, 1))))
+    length = np.hypot(*d.T)
+    return turn / (0.5 * (length + np.roll(length, 1)))
+
+
+def _band_track(name, points, right, left, curvature, world: WorldParams) -> Track | str:
+    """A track from a centreline with widths, or why its band is not a valid track."""
+    hit = band_problem(points, right, left, world.random_clearance_m)
+    if hit is not None:
+        return hit
+    band = band_walls(points, right, left, world.wall_tolerance_m)
+    if isinstance(band, str):
+        return band
+    width = float(np.median(right + left))
+    return _track(name, points, curvature, (band.left, band.right), world, width, right, left)
+
+
+def track_from_csv(
+    path: str, world: WorldParams, *, scale: float = 1.0, min_half_width_m: float = 0.0
+) -> Track:
+    """A track from a centreline CSV: coordinates and widths times `scale`, resampled to
+    the centreline spacing; walls are the band's boundary, curvature from the smoothed line."""
+    if not (np.isfinite(scale) and scale > 0):
+        raise SteerfuseError(f"track_scale must be a positive number, got {scale}", file=path)
+    c = read_centreline(
+        path, min_points=world.file_min_points, close_factor=world.file_close_factor
+    )
+    pts, right, left = c.points * scale, c.right * scale, c.left * scale
+    narrow = np.flatnonzero(np.minimum(right, left) < min_half_width_m)
+    if len(narrow):
+        k = int(narrow[0])
+        raise TrackFileError(
+            path,
+            int(c.lines[k]),
+            f"width {min(right[k], left[k]):.3f} m (x scale {scale:g}) is below the car's "
+            f"half width {min_half_width_m:g} m",
+        )
+    points, right, left, source = _resample(pts, right, left, world.centerline_spacing_m)
+    curvature = smoothed_curvature(points, world.file_curvature_smoothing_m)
+    track = _band_track(str(path), points, right, left, curvature, world)
+    if isinstance(track, tuple):
+        i, j, gap = track
+        a, b = sorted((int(c.lines[source[i]]), int(c.lines[source[j]])))
+        how = "overlap" if gap < 0 else f"come {gap:.3f} m close"
+        raise TrackFileError(
+            path,
+            a,
+            f"the track overlaps itself: its band here and at line {b} (far apart along "
+            f"the centreline) {how} (a barrier needs {world.random_clearance_m:g} m)",
+        )
+    if isinstance(track, str):
+        raise TrackFileError(path, None, track)
+    return track
+
+
+def build_circuit(world: WorldParams, rng: np.random.Generator) -> Track:
+    """A seeded circuit-shaped layout (see sim/circuit.py), redrawn until its band is valid."""
+    half = world.track_width_m / 2
+    for _ in range(500):
+        pieces = circuit_pieces(rng, world)
+        if pieces is None:
+            continue
+        points, curvature = _sample_pieces(pieces, world.centerline_spacing_m)
+        widths = np.full(len(points), half)
+        track = _band_track(CIRCUIT, points, widths, widths, curvature, world)
+        if isinstance(track, Track):
+            return track
+    raise SteerfuseError(
+        "could not draw a valid circuit in 500 tries: check sim.world's circuit_* settings"
+    )
+
+
+def write_track_csv(track: Track, path: str) -> None:
+    """Write a track's centreline and widths as a centreline CSV (atomic)."""
+    right, left = track.widths()
+    write_centreline(path, track.points, right, left)
+
+
+def _track(
+    name, points, curvature, walls, world: WorldParams, width=None, right=None, left=None
+) -> Track:
     """Centred on the origin, walls simplified, the hall around them."""
     lo, hi = points.min(axis=0), points.max(axis=0)
     shift = (lo + hi) / 2
     points = points - shift
-    left, right = (_simplify(w - shift, world.wall_tolerance_m) for w in walls)
-    both = np.vstack([left, right])
+    left_wall, right_wall = (_simplify(w - shift, world.wall_tolerance_m) for w in walls)
+    both = np.vstack([left_wall, right_wall])
     lo = both.min(axis=0) - world.room_margin_m
     hi = both.max(axis=0) + world.room_margin_m
     room = np.array([[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]]])
-    walls = _segments([left, right])
-    return Track(name, points, curvature, walls, _segments([room]), world.track_width_m)
+    segments = _segments([left_wall, right_wall], world.wall_piece_max_m)
+    return Track(
+        name,
+        points,
+        curvature,
+        segments,
+        _segments([room]),
+        world.track_width_m if width is None else width,
+        right,
+        left,
+    )
