@@ -23,6 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+OVERLAP_M = 1e-6
+
 
 @dataclass(frozen=True)
 class Band:
@@ -46,9 +48,8 @@ def _wedges(
     trapezoids that meet there: the part of the band nearest to the vertex itself.
 
     On the outside of a turn they fill the gap between the trapezoids; on the inside of a
-    corner tighter than its width they fill the gaps beyond the centre of curvature. A fan's
-    end points are the trapezoids' corners bit for bit (no slivers in the union); each fan
-    step is small enough that its chord is within `tolerance` of the arc.
+    corner tighter than its width they fill the gaps beyond the centre of curvature. Each
+    fan step is small enough that its chord is within `tolerance` of the arc.
     """
     prev = np.roll(normals, 1, axis=0)
     turn = np.arctan2(
@@ -72,14 +73,17 @@ def band_polygon(points: np.ndarray, right: np.ndarray, left: np.ndarray, tolera
     import shapely
 
     n = segment_normals(points)
-    nxt = np.roll(points, -1, axis=0)
+    # each trapezoid reaches OVERLAP_M past its segment's ends, so that neighbours overlap
+    # rather than touch (touching edges leave floating-point slivers in the union)
+    t = OVERLAP_M * np.stack([n[:, 1], -n[:, 0]], axis=1)
+    start, end = points - t, np.roll(points, -1, axis=0) + t
     r1, l1 = np.roll(right, -1), np.roll(left, -1)
     quads = np.stack(
         [
-            points - right[:, None] * n,
-            nxt - r1[:, None] * n,
-            nxt + l1[:, None] * n,
-            points + left[:, None] * n,
+            start - right[:, None] * n,
+            end - r1[:, None] * n,
+            end + l1[:, None] * n,
+            start + left[:, None] * n,
         ],
         axis=1,
     )
@@ -89,7 +93,20 @@ def band_polygon(points: np.ndarray, right: np.ndarray, left: np.ndarray, tolera
         fans = _wedges(points, n, width, sign, tolerance)
         pieces.append(shapely.polygons(fans[0]))
         pieces.append(np.array([shapely.Polygon(f) for f in fans[1:]], dtype=object))
-    return shapely.union_all(np.concatenate(pieces))
+    return _clean(shapely.union_all(np.concatenate(pieces)), tolerance**2)
+
+
+def _clean(geometry, min_area: float):
+    """Drop the slivers floating-point overlay leaves where piece edges meet (parts and holes
+    far below `min_area`; a real island of a self-overlapping track is square metres)."""
+    import shapely
+
+    parts = [g for g in getattr(geometry, "geoms", [geometry]) if g.area >= min_area]
+    parts = [
+        shapely.Polygon(g.exterior, [h for h in g.interiors if shapely.Polygon(h).area >= min_area])
+        for g in parts
+    ]
+    return parts[0] if len(parts) == 1 else shapely.MultiPolygon(parts)
 
 
 def _ring(coords) -> np.ndarray:
