@@ -12,7 +12,7 @@ stages:
       wdir: ../..
       cmd: >-
         steerfuse simulate --out ${paths.bags}/${item.name}.bag --seed ${item.seed}
-        --duration ${item.duration_s} --track ${item.track} --force
+        --duration ${item.duration_s} --track ${item.track} --sequence ${item.name} --force
         --params pipelines/deploy/params.yaml
       deps:
         # source: python -m steerfuse.devtools.dvc_deps --write

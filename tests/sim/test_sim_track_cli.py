@@ -57,7 +57,25 @@ def test_track_writes_a_csv_that_simulate_and_sequences_drive(tmp_path, capsys):
         capsys, "simulate", "--out", seq_bag, "--sequence", "s1", "--params", params
     )
     assert code == 0 and seq_bag.is_file()
-    assert seq_bag.read_bytes() != bag.read_bytes()
+    assert seq_bag.read_bytes() != bag.read_bytes()  # scaled and reversed
+    dvc_bag = tmp_path / "dvc.bag"  # as the pipeline's simulate stage calls it
+    code, _, _ = _run(
+        capsys,
+        "simulate",
+        "--out",
+        dvc_bag,
+        "--seed",
+        2,
+        "--duration",
+        0.4,
+        "--track",
+        csv,
+        "--sequence",
+        "s1",
+        "--params",
+        params,
+    )
+    assert code == 0 and dvc_bag.read_bytes() == seq_bag.read_bytes()
 
 
 def test_a_bad_csv_fails_in_one_line_and_writes_nothing(tmp_path, capsys):

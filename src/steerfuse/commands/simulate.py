@@ -30,7 +30,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--sequence",
         metavar="NAME",
-        help="take seed, duration and track from this entry of `sequences`",
+        help="take seed, duration, track, track_scale and reverse from this entry of "
+        "`sequences` (flags given override them)",
     )
     parser.add_argument("--format", choices=["ros1", "ros2"], help="default: sim.output.format")
     parser.add_argument(
@@ -69,10 +70,9 @@ def run(args: argparse.Namespace) -> int:
         seq = match[0]
         seed = seq.seed if seed is None else seed
         duration = seq.duration_s if duration is None else duration
-        if track is None:  # the entry's track with its options
-            track = seq.track
-            scale = seq.track_scale if scale is None else scale
-            reverse = seq.reverse if reverse is None else reverse
+        track = seq.track if track is None else track
+        scale = seq.track_scale if scale is None else scale  # the entry's track options
+        reverse = seq.reverse if reverse is None else reverse
     if seed is None or duration is None:
         raise SteerfuseError("give --seed and --duration (or --sequence NAME)")
     track = track or "random"
