@@ -70,7 +70,7 @@ def test_simulate_ros2_folder(tmp_path, params_file, capsys):
     [
         (
             ["--track", "monza"],
-            "unknown track 'monza' (known: oval, hall, lshape, chicane, random)",
+            "unknown track 'monza' (known: oval, hall, lshape, chicane, random, circuit, or a centreline .csv)",
         ),
         (["--duration", "0"], "--duration must be a positive"),
         (["--duration", "-3"], "--duration must be a positive"),

@@ -14,6 +14,7 @@ thickness (`clearance_m`) where they belong to different stretches of the track.
 
 from __future__ import annotations
 
+import functools
 import itertools
 from dataclasses import dataclass
 from pathlib import Path
@@ -533,9 +534,26 @@ def track_from_csv(
     path: str, world: WorldParams, *, scale: float = 1.0, min_half_width_m: float = 0.0
 ) -> Track:
     """A track from a centreline CSV: coordinates and widths times `scale`, resampled to
-    the centreline spacing; walls are the band's boundary, curvature from the smoothed line."""
+    the centreline spacing; walls are the band's boundary, curvature from the smoothed line.
+
+    Kept for the file's size and modification time: a drive builds its simulator up to
+    three times per start (the band of a varying width takes seconds).
+    """
     if not (np.isfinite(scale) and scale > 0):
         raise SteerfuseError(f"track_scale must be a positive number, got {scale}", file=path)
+    try:
+        stat = Path(path).stat()
+    except OSError as exc:
+        raise TrackFileError(path, None, f"cannot read ({exc.strerror or exc})") from None
+    return _csv_track(
+        str(path), stat.st_mtime_ns, stat.st_size, world, float(scale), float(min_half_width_m)
+    )
+
+
+@functools.lru_cache(maxsize=8)
+def _csv_track(
+    path: str, _mtime_ns: int, _size: int, world: WorldParams, scale: float, min_half_width_m
+) -> Track:
     c = read_centreline(
         path, min_points=world.file_min_points, close_factor=world.file_close_factor
     )
