@@ -107,3 +107,5 @@ def test_a_bad_csv_fails_in_one_line_and_writes_nothing(tmp_path, capsys):
     assert code == 2 and "not found" in err
     code, _, err = _run(capsys, "track", "--track", "oval", "--track-scale", 2)
     assert code == 2 and "CSV tracks only" in err
+    code, out, _ = _run(capsys, "track", "--list")
+    assert code == 0 and "circuit: seeded" in out and "oval: fixed" in out

@@ -274,3 +274,14 @@ def test_bad_files_fail_with_one_error_naming_file_and_line(tmp_path, case):
         assert f"line {line}:" in message
     else:
         assert "line " in message  # the stretches' lines
+
+
+def test_the_event_camera_sees_the_walls_of_a_circuit_in_pieces(params):
+    counts = {}
+    for name in ("circuit", "hall"):  # as many events as on a built-in layout
+        with Simulator(params, 301, name) as sim:
+            sim.reset()
+            counts[name] = sum(len(sim.step(0.0, 2.0).events) for _ in range(25))
+            pieces = len(sim.track.walls.perimeters)
+        assert pieces > 2 if name == "circuit" else pieces == 2
+    assert counts["circuit"] > 0.5 * counts["hall"] > 100

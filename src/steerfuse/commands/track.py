@@ -15,9 +15,11 @@ from steerfuse.commands._common import add_params_argument
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--track",
-        required=True,
         metavar="NAME",
         help="a named layout, 'random', 'circuit' or a centreline .csv",
+    )
+    parser.add_argument(
+        "--list", action="store_true", help="print the built-in track names (for drive.starts)"
     )
     parser.add_argument(
         "--seed", type=int, default=0, metavar="N", help="layout seed (random, circuit)"
@@ -45,6 +47,16 @@ def run(args: argparse.Namespace) -> int:
     from steerfuse.sim.simulator import track_rng
     from steerfuse.sim.track import check_track_spec, load_track
 
+    if args.list:
+        from steerfuse.sim.track import LAYOUTS, track_names
+
+        for name in track_names():
+            kind = "fixed layout" if name in LAYOUTS else "seeded layout (give a seed)"
+            print(f"{name}: {kind}")
+        print("PATH.csv: a centreline CSV (x_m, y_m, w_tr_right_m, w_tr_left_m)")
+        return 0
+    if args.track is None:
+        raise SteerfuseError("give --track NAME (or --list)")
     params = load_params(args.params, missing_ok=args.params == str(DEFAULT_PARAMS))
     check_track_spec(args.track, args.track_scale)
     out = Path(args.out) if args.out else None
