@@ -256,6 +256,7 @@ def _bad_cases():
             22,
             "half width",
         ),
+        ("repeat", HEADER + "".join(lines[:30]) + lines[29] + "".join(lines[30:]), 32, "repeats"),
         ("cross", HEADER + _text(figure8), None, "overlaps itself"),
         ("near", HEADER + _text(near), None, "0.200 m close"),
     ]
