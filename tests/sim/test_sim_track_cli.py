@@ -109,3 +109,25 @@ def test_a_bad_csv_fails_in_one_line_and_writes_nothing(tmp_path, capsys):
     assert code == 2 and "CSV tracks only" in err
     code, out, _ = _run(capsys, "track", "--list")
     assert code == 0 and "circuit: seeded" in out and "oval: fixed" in out
+
+
+def test_drive_starts_name_a_csv_and_a_bad_one_fails_before_driving(tmp_path, capsys):
+    from sim_helpers import small_params
+
+    from steerfuse.closedloop.loop import drive
+    from steerfuse.config.drive import DriveStart
+
+    csv = tmp_path / "hall.csv"
+    assert main(["track", "--track", "hall", "--out", str(csv)]) == 0
+    log = drive(
+        small_params(), DriveStart(str(csv), 1, reverse=True), None, camera=False, duration_s=3.0
+    )
+    assert log.end == "timeout" and log.progress_m[-1] > 2.0  # drove on, no wall touched
+    bad = tmp_path / "bad.csv"
+    bad.write_text(csv.read_text().replace("1.100000\n", "0.100000\n", 1))
+    params = write_params(tmp_path / "params.yaml")
+    code, _, err = _run(
+        capsys, "drive", "--expert", "--track", bad, "--params", params, "--out", tmp_path / "o"
+    )
+    assert code == 2 and "bad.csv: line 2:" in err and "half width" in err
+    assert not (tmp_path / "o").exists()

@@ -24,7 +24,7 @@ from steerfuse.config.drive import DriveStart
 from steerfuse.errors import SteerfuseError
 from steerfuse.runtime.runner import SteeringRunner
 from steerfuse.runtime.session import SessionConfig
-from steerfuse.sim.track import check_track_spec
+from steerfuse.sim.track import check_track_spec, is_track_file, track_from_csv
 
 EXPERT = "expert"
 
@@ -51,10 +51,18 @@ def row_outputs(params: Params, name: str, out: str | Path | None, root: Path) -
     )
 
 
-def check_starts(starts: tuple[DriveStart, ...]) -> None:
-    """Each start's track is built in or an existing .csv, and its scale applies."""
+def check_starts(starts: tuple[DriveStart, ...], params: Params | None = None) -> None:
+    """Each start's track is built in or a valid .csv (read now, with `params`: a bad file
+    fails before any drive), and its scale applies."""
     for s in starts:
         check_track_spec(s.track, s.track_scale)
+        if params is not None and is_track_file(s.track):
+            track_from_csv(
+                s.track,
+                params.sim.world,
+                scale=s.track_scale,
+                min_half_width_m=params.drive.footprint.width_m / 2,
+            )
 
 
 def drive_row(
@@ -72,7 +80,7 @@ def drive_row(
     root = Path(root)
     cfg = params.drive
     starts = cfg.starts if starts is None else starts
-    check_starts(starts)
+    check_starts(starts, params)
     runner = None
     if model is not None:
         path = Path(model)
