@@ -61,6 +61,8 @@ sim:
     circuit_length_m: 150.0
     circuit_corners: [9, 14]          # corners per lap (polygon vertices)
     circuit_inner_fraction: 0.45      # vertices at (fraction .. 1) x the outermost distance
+    circuit_hairpins: [1, 3]          # vertices pushed out into spikes (hairpins) per lap
+    circuit_hairpin_reach: 1.8        # ... to this x the outermost distance
     circuit_hairpin_radius_m: [1.25, 1.8]  # corners turning > sharp_corner_max_turn_deg
     circuit_tight_radius_m: [0.8, 1.2]     # tight bends at the fold radius (sharp inner wall)
     circuit_tight_share: 0.35         # share of the other corners that are tight bends

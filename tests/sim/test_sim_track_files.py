@@ -212,6 +212,9 @@ def test_circuits_are_seeded_valid_and_circuit_shaped(seed):
     straight = np.diff(np.flatnonzero(np.r_[k, k[:1]] > 0))
     assert straight.max() * WORLD.centerline_spacing_m > 6.0  # a long straight
     assert np.any(k > 1 / 1.3) and np.any(k < 1 / 5.0)  # tight corners and sweepers
+    window = round(4.0 / WORLD.centerline_spacing_m)  # a hairpin: > 120 deg within 4 m
+    turned = np.convolve(np.r_[a.curvature, a.curvature[:window]], np.ones(window), "valid")
+    assert np.abs(turned).max() * WORLD.centerline_spacing_m > np.deg2rad(120)
     assert len(a.walls.perimeters) > 2  # walls over wall_piece_max_m come in pieces
     assert a.walls.perimeters.max() <= WORLD.wall_piece_max_m + 1e-9
     other = build_track("circuit", WORLD, track_rng(seed + 100))

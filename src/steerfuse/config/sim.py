@@ -42,6 +42,8 @@ class WorldParams:
     circuit_length_m: float = 150.0
     circuit_corners: tuple[int, int] = (9, 14)  # polygon vertices = corners per lap
     circuit_inner_fraction: float = 0.45  # vertices at (fraction .. 1) x the outermost distance
+    circuit_hairpins: tuple[int, int] = (1, 3)  # vertices pushed out into spikes per lap
+    circuit_hairpin_reach: float = 1.8  # ... to this x the outermost distance
     # corners turning more than sharp_corner_max_turn_deg: hairpins, just outside the fold
     # radius (half width + half a barrier), so the barrier's end stays a rounded board
     circuit_hairpin_radius_m: tuple[float, float] = (1.25, 1.8)
@@ -83,6 +85,8 @@ class WorldParams:
             lo, hi = getattr(self, name)
             if not 0 < lo <= hi:
                 raise ValueError(f"{name} must be (low, high) with 0 < low <= high")
+        if not 0 <= self.circuit_hairpins[0] <= self.circuit_hairpins[1]:
+            raise ValueError("circuit_hairpins must be (low, high) with 0 <= low <= high")
         if self.circuit_corners[0] < 3 or not 0 < self.circuit_inner_fraction <= 1:
             raise ValueError("circuit_corners needs >= 3; circuit_inner_fraction in (0, 1]")
         for name in ("circuit_tight_share", "circuit_chicane_share"):
@@ -90,6 +94,7 @@ class WorldParams:
                 raise ValueError(f"{name} must lie in [0, 1]")
         positive = (
             "circuit_length_m",
+            "circuit_hairpin_reach",
             "file_close_factor",
             "file_curvature_smoothing_m",
             "wall_piece_max_m",

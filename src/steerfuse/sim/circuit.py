@@ -1,7 +1,8 @@
 """Seeded circuit-shaped layouts: long straights, hairpins, chicanes, tight bends and sweepers.
 
 A plan like a real circuit's at 1:10: a star-shaped polygon of `circuit_corners` vertices
-(some reflex: corners against the loop's turn), each corner filleted with a radius drawn
+(some reflex: corners against the loop's turn; `circuit_hairpins` of them pushed out to
+`circuit_hairpin_reach` x the outermost distance, spikes that become hairpins), each corner filleted with a radius drawn
 by how far it turns (a hairpin just outside the fold radius, where the barrier's end is
 still a rounded board; a tight bend at or below the half-width, which leaves a sharp inner
 corner; otherwise a bend to a sweeper), and some long straights broken by a chicane. The
@@ -87,6 +88,13 @@ def circuit_pieces(rng: np.random.Generator, world: WorldParams) -> list[Piece] 
     n = int(rng.integers(lo, hi + 1))
     phi = 2 * np.pi * (np.arange(n) + rng.uniform(-0.35, 0.35, n)) / n
     rho = rng.uniform(world.circuit_inner_fraction, 1.0, n)
+    # hairpins: a few vertices (never neighbours) pushed out into spikes
+    h_lo, h_hi = world.circuit_hairpins
+    spikes = rng.permutation(n)[: int(rng.integers(h_lo, h_hi + 1))]
+    keep = [
+        k for i, k in enumerate(spikes) if all((k - j) % n not in (1, n - 1) for j in spikes[:i])
+    ]
+    rho[keep] = world.circuit_hairpin_reach
     unit = np.stack([rho * np.cos(phi), rho * np.sin(phi)], axis=1)
     draws = {
         "radius": rng.uniform(size=n),
