@@ -10,6 +10,10 @@ corner is tighter than half the width, the inner offset curve folds over itself;
 that fold leaves a sharp inner wall corner, as at a hallway corner. A layout is valid
 when the walls are that envelope and never come closer to each other than a barrier's
 thickness (`clearance_m`) where they belong to different stretches of the track.
+
+Circuits (`circuit`, sim/circuit.py) and centreline CSV files (sim/centreline_csv.py) get
+their walls from the band of the centreline and its per-point widths (sim/band.py), the
+same envelope for any width profile; `load_track` takes any of these names.
 """
 
 from __future__ import annotations
@@ -115,7 +119,8 @@ class Segments:
 @dataclass(frozen=True)
 class Track:
     name: str
-    points: np.ndarray  # (N, 2) centreline, counter-clockwise, spacing ~ds, not repeating the start
+    points: np.ndarray  # (N, 2) centreline, spacing ~ds, not repeating the start (built-in
+    # layouts: counter-clockwise; a file: in its direction of travel)
     curvature: np.ndarray  # (N,) 1/m, positive = left
     walls: Segments  # left and right walls (a wall longer than wall_piece_max_m: in pieces)
     room: Segments  # the hall walls
