@@ -116,6 +116,7 @@ stages:
       - src/steerfuse/preprocess
       - src/steerfuse/progress.py
       - src/steerfuse/runtime
+      - src/steerfuse/sim
       - src/steerfuse/tracking
       - src/steerfuse/training
       # the first seed's run also writes plots/NAME/test_clip.mp4 (logged to MLflow): the
@@ -164,6 +165,7 @@ stages:
         - src/steerfuse/preprocess
         - src/steerfuse/progress.py
         - src/steerfuse/runtime
+        - src/steerfuse/sim
         - src/steerfuse/tracking
         - src/steerfuse/training
       params:

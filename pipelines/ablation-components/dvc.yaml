@@ -58,6 +58,7 @@ stages:
       - src/steerfuse/preprocess
       - src/steerfuse/progress.py
       - src/steerfuse/runtime
+      - src/steerfuse/sim
       - src/steerfuse/tracking
       - src/steerfuse/training
     params:

@@ -114,6 +114,7 @@ stages:
         - src/steerfuse/preprocess
         - src/steerfuse/progress.py
         - src/steerfuse/runtime
+        - src/steerfuse/sim
         - src/steerfuse/tracking
         - src/steerfuse/training
       params:
@@ -147,6 +148,7 @@ stages:
         - src/steerfuse/preprocess
         - src/steerfuse/progress.py
         - src/steerfuse/runtime
+        - src/steerfuse/sim
         - src/steerfuse/tracking
         - src/steerfuse/training
       metrics:

@@ -63,10 +63,12 @@ def drive(
     duration_s: float | None = None,
     laps: int | None = None,
     watch: bool = False,
+    recorder=None,
 ) -> DriveLog:
     """Drive one start: the model `runner` steers (None: the expert; with `watch`, the
     runner only watches the expert's drive, for the open-loop error). `laps` 0: no lap goal,
-    drive for the time limit."""
+    drive for the time limit. A `recorder` (`runtime.foxglove.DriveRecorder`) sees the
+    drive: `start` once, `tick` after every step, `finish` with the log."""
     cfg = params.drive
     laps = cfg.laps if laps is None else laps
     limit_s = cfg.max_duration_s if duration_s is None else duration_s
@@ -79,6 +81,8 @@ def drive(
         model = None if runner is None else ModelDriver(runner, sim_params, sim, latency)
         driver = ExpertDriver(sim, sim_params, model) if watch or model is None else model
         obs = sim.reset()
+        if recorder is not None:
+            recorder.start(sim, model, start)
         index = route.project(np.array([obs.x, obs.y]))
         s_prev, progress = route.s[index], 0.0
         steps = math.ceil(limit_s / sim.dt - 1e-9)
@@ -92,6 +96,8 @@ def drive(
                 speed = route.value_at(route.speed, route.s[index]) * cfg.speed_scale
             obs = sim.step(steering, speed)
             driver.observe(obs)
+            if recorder is not None:
+                recorder.tick(obs, steering, speed)
             xy = np.array([obs.x, obs.y])
             index = route.project(xy, index)
             ds = (route.s[index] - s_prev + route.length / 2) % route.length - route.length / 2
@@ -118,4 +124,6 @@ def drive(
         if isinstance(driver, ExpertDriver):
             predicted, expert = driver.open_loop()
             log.openloop_predicted, log.openloop_expert = predicted.tolist(), expert.tolist()
+    if recorder is not None:
+        recorder.finish(log)
     return log

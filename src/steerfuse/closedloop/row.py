@@ -68,8 +68,10 @@ def drive_row(
     duration_s: float | None = None,
     out: str | Path | None = None,
     root: str | Path = ".",
+    recorder=None,
 ) -> dict:
-    """Drive `model` (None: the expert) over the start set; the row's record (also written)."""
+    """Drive `model` (None: the expert) over the start set; the row's record (also written).
+    A `recorder` (`runtime.foxglove.DriveRecorder`) sees each start's closed-loop drive."""
     root = Path(root)
     cfg = params.drive
     starts = cfg.starts if starts is None else starts
@@ -90,10 +92,10 @@ def drive_row(
     for start in starts:
         kw = {"laps": laps, "duration_s": duration_s}
         if runner is None:
-            logs.append(drive(params, start, None, camera=False, **kw))
+            logs.append(drive(params, start, None, camera=False, recorder=recorder, **kw))
             experts.append(None)
             continue
-        logs.append(drive(params, start, runner, camera=camera, **kw))
+        logs.append(drive(params, start, runner, camera=camera, recorder=recorder, **kw))
         limit = duration_s or cfg.max_duration_s
         watch_s = min(cfg.openloop_duration_s, limit) if cfg.openloop_duration_s else limit
         watched.append(

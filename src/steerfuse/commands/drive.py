@@ -28,6 +28,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="DIR",
         help="write NAME.json and the plots here (default: metrics/drive, plots/drive)",
     )
+    parser.add_argument(
+        "--mcap",
+        metavar="FILE",
+        help="also write the drives for Foxglove: pose, walls, path, scans, the model's "
+        "images, predicted/commanded/expert steering, latency (docs/guides/foxglove.md)",
+    )
+    parser.add_argument("--force", action="store_true", help="replace an existing --mcap file")
     add_params_argument(parser)
     add_root_argument(parser)
 
@@ -53,16 +60,29 @@ def run(args: argparse.Namespace) -> int:
     if duration is not None:
         laps = 0  # drive for the time given, however many laps that is
     name = args.name or (EXPERT if args.expert else Path(args.model).stem)
-    record = drive_row(
-        params,
-        name,
-        None if args.expert else args.model,
-        starts=starts,
-        laps=laps,
-        duration_s=duration,
-        out=args.out,
-        root=args.root,
-    )
+    fox = None
+    if args.mcap:
+        from steerfuse.runtime.foxglove import DriveRecorder, FoxgloveWriter
+
+        fox = FoxgloveWriter(args.mcap, force=args.force)  # refuses a bad path up front
+    try:
+        record = drive_row(
+            params,
+            name,
+            None if args.expert else args.model,
+            starts=starts,
+            laps=laps,
+            duration_s=duration,
+            out=args.out,
+            root=args.root,
+            recorder=None if fox is None else DriveRecorder(fox),
+        )
+    except BaseException:
+        if fox is not None:
+            fox.abort()
+        raise
+    if fox is not None:
+        fox.close()
     a = record["aggregate"]
     print(f"{name}: {a['drives']} drives in {record['wall_s']:.1f} s wall")
     for d in record["drives"]:
@@ -75,4 +95,6 @@ def run(args: argparse.Namespace) -> int:
         f"completion {a['completion_rate']}, progress {a['progress_mean']}, collisions "
         f"{a['collisions']}, deadline misses {a['deadline_miss_share']}"
     )
+    if fox is not None:
+        print(f"Foxglove -> {args.mcap} ({sum(fox.counts.values())} messages)")
     return 0

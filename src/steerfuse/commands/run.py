@@ -25,6 +25,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--csv", metavar="FILE", help="write every prediction beside the recorded steering"
     )
+    parser.add_argument(
+        "--mcap",
+        metavar="FILE",
+        help="also write the run for Foxglove: scans, depth map and event frame, steering, "
+        "latency (docs/guides/foxglove.md)",
+    )
+    parser.add_argument("--force", action="store_true", help="replace an existing --mcap file")
     parser.add_argument("--json", action="store_true", help="print the summary as one JSON object")
 
 
@@ -60,11 +67,21 @@ def run(args: argparse.Namespace) -> int:
         raise SteerfuseError(f"--threads must not be negative, got {threads}")
     if args.csv and Path(args.csv).is_dir():
         raise SteerfuseError("is a folder, not a file", file=args.csv)
+    from steerfuse.runtime.foxglove import FoxgloveWriter, ReplayRecorder, check_output
     from steerfuse.runtime.session import SessionConfig
 
+    if args.mcap:
+        check_output(args.mcap, force=args.force)  # before the model is even loaded
     session = SessionConfig.from_params(params.runtime, threads=threads)
     runner = SteeringRunner(args.model, session=session)
-    result = replay_bag(runner, args.bag, params, strict=strict)
+    if args.mcap:
+        with FoxgloveWriter(args.mcap, force=args.force) as fox:
+            result = replay_bag(
+                runner, args.bag, params, strict=strict, recorder=ReplayRecorder(fox)
+            )
+        result.summary["mcap"] = {"path": args.mcap, "messages": dict(fox.counts)}
+    else:
+        result = replay_bag(runner, args.bag, params, strict=strict)
     s = result.summary
     if args.csv:
         fields = ["pair", "t_s", "recorded_deg", "predicted_deg", "latency_ms", "events", "t_ns"]
@@ -95,4 +112,6 @@ def run(args: argparse.Namespace) -> int:
     )
     if args.csv:
         print(f"predictions -> {args.csv}")
+    if args.mcap:
+        print(f"Foxglove    -> {args.mcap} ({sum(fox.counts.values())} messages)")
     return 0

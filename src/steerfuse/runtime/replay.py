@@ -26,6 +26,7 @@ from steerfuse.data.source import BagFeed
 from steerfuse.errors import SteerfuseError
 from steerfuse.preprocess.pairing import ScanPairer, WindowSplitter
 from steerfuse.runtime.accuracy import error_figures
+from steerfuse.runtime.foxglove import ReplayRecorder
 from steerfuse.runtime.metadata import Preprocessing
 from steerfuse.runtime.runner import SteeringRunner
 from steerfuse.runtime.stream import Command, SteeringCore
@@ -143,10 +144,12 @@ def replay_bag(
     *,
     strict: bool = False,
     until_s: float | None = None,
+    recorder: ReplayRecorder | None = None,
 ) -> ReplayResult:
     """Predict every cleansed pair of the bag with `runner`; see the module doc. With
     `until_s`, stop at the first pair that many seconds after the first scan or later (a
-    movie's window: the rest of the bag is neither decoded nor checked)."""
+    movie's window: the rest of the bag is neither decoded nor checked). A `recorder`
+    (`runtime.foxglove`) is handed every scan, and each pair's inputs and row."""
     path = Path(bag_path)
     name = path.name[: -len(path.suffix)] if path.suffix else path.name
     started = time.perf_counter()
@@ -156,11 +159,16 @@ def replay_bag(
         stamps = plan.scan_stamps
         feed = BagFeed(plan, runner.preprocessing.event_spec, bag_time=False)
         core = _replay_core(runner, plan, params)
+        if recorder is not None:
+            g = plan.scan_geometry
+            spec = runner.preprocessing.event_spec
+            recorder.begin(g.angle_min, g.angle_increment, spec.channel_names)
+            core.on_predict = recorder.inputs
         result = ReplayResult()
         model_ms: list[float] = []
         latency_ms: list[float] = []
 
-        def emit(commands: list[Command]) -> None:
+        def emit(commands: list[Command], now_ns: int) -> None:
             for cmd in commands:
                 k = cmd.pair
                 assert k is not None and cmd.stamp_ns is not None
@@ -177,18 +185,24 @@ def replay_bag(
                         "latency_ms": round(cmd.compute_ms, 4),
                     }
                 )
+                if recorder is not None:
+                    recorder.row(now_ns, result.rows[-1])
 
+        clock = 0  # the bag clock of the last message read
         for time_ns, j, item in feed.messages(bag):
+            clock = time_ns
             if j >= 0:
                 ranges = np.asarray(item.ranges, np.float32) if core.needs_scan(j) else None
                 core.feed_scan(int(stamps[j]), ranges, int(stamps[j]))
+                if recorder is not None:
+                    recorder.scan(time_ns, int(stamps[j]), np.asarray(item.ranges, np.float32))
             else:
                 core.feed_decoded(item, time_ns - plan.clock_offset_ns)
-            emit(core.poll(time_ns))  # the bag clock (the pairer knows its offset)
+            emit(core.poll(time_ns), time_ns)  # the bag clock (the pairer knows its offset)
             if until_s is not None and result.rows and result.rows[-1]["t_s"] >= until_s:
                 break
         else:
-            emit(core.flush())
+            emit(core.flush(), clock)
             feed.check_paired(core.pairer.unpaired)
 
     recorded = np.asarray([r["recorded_deg"] for r in result.rows])

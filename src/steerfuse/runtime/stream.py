@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -142,6 +143,9 @@ class SteeringCore:
         self._stalled: str | None = None
         self._last_stop_ns: int | None = None
         self._bad_prediction = False
+        # called with each closed pair and its command as predicted (before the safety
+        # checks): a recorder's view of the model's inputs (`runtime.foxglove`)
+        self.on_predict: Callable[[Pair, Command], None] | None = None
 
     # -- input ------------------------------------------------------------------------------
     def needs_scan(self, j: int) -> bool:
@@ -197,7 +201,7 @@ class SteeringCore:
         b = time.perf_counter()
         deg = float(self.runner.infer(d, e)[0])
         c = time.perf_counter()
-        return Command(
+        cmd = Command(
             "steer",
             deg,
             pair=pair.k,
@@ -207,6 +211,9 @@ class SteeringCore:
             compute_ms=s1.depth_ms + (c - a) * 1e3,
             model_ms=(c - b) * 1e3,
         )
+        if self.on_predict is not None:
+            self.on_predict(pair, cmd)
+        return cmd
 
     def _close_pairs(self, now_ns: int | None) -> list[Command]:
         ready = self.pairer.finish() if now_ns is None else self.pairer.poll(now_ns)
