@@ -116,7 +116,6 @@ stages:
       - src/steerfuse/preprocess
       - src/steerfuse/progress.py
       - src/steerfuse/runtime
-      - src/steerfuse/sim
       - src/steerfuse/tracking
       - src/steerfuse/training
       # the first seed's run also writes plots/NAME/test_clip.mp4 (logged to MLflow): the
@@ -165,7 +164,6 @@ stages:
         - src/steerfuse/preprocess
         - src/steerfuse/progress.py
         - src/steerfuse/runtime
-        - src/steerfuse/sim
         - src/steerfuse/tracking
         - src/steerfuse/training
       params:

@@ -58,7 +58,6 @@ stages:
       - src/steerfuse/preprocess
       - src/steerfuse/progress.py
       - src/steerfuse/runtime
-      - src/steerfuse/sim
       - src/steerfuse/tracking
       - src/steerfuse/training
     params:

@@ -114,7 +114,6 @@ stages:
         - src/steerfuse/preprocess
         - src/steerfuse/progress.py
         - src/steerfuse/runtime
-        - src/steerfuse/sim
         - src/steerfuse/tracking
         - src/steerfuse/training
       params:
@@ -148,7 +147,6 @@ stages:
         - src/steerfuse/preprocess
         - src/steerfuse/progress.py
         - src/steerfuse/runtime
-        - src/steerfuse/sim
         - src/steerfuse/tracking
         - src/steerfuse/training
       metrics:

@@ -67,7 +67,7 @@ def drive(
 ) -> DriveLog:
     """Drive one start: the model `runner` steers (None: the expert; with `watch`, the
     runner only watches the expert's drive, for the open-loop error). `laps` 0: no lap goal,
-    drive for the time limit. A `recorder` (`runtime.foxglove.DriveRecorder`) sees the
+    drive for the time limit. A `recorder` (`closedloop.recording.DriveRecorder`) sees the
     drive: `start` once, `tick` after every step, `finish` with the log."""
     cfg = params.drive
     laps = cfg.laps if laps is None else laps

@@ -71,7 +71,7 @@ def drive_row(
     recorder=None,
 ) -> dict:
     """Drive `model` (None: the expert) over the start set; the row's record (also written).
-    A `recorder` (`runtime.foxglove.DriveRecorder`) sees each start's closed-loop drive."""
+    A `recorder` (`closedloop.recording.DriveRecorder`) sees each start's closed-loop drive."""
     root = Path(root)
     cfg = params.drive
     starts = cfg.starts if starts is None else starts

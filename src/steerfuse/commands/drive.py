@@ -62,7 +62,8 @@ def run(args: argparse.Namespace) -> int:
     name = args.name or (EXPERT if args.expert else Path(args.model).stem)
     fox = None
     if args.mcap:
-        from steerfuse.runtime.foxglove import DriveRecorder, FoxgloveWriter
+        from steerfuse.closedloop.recording import DriveRecorder
+        from steerfuse.runtime.foxglove import FoxgloveWriter
 
         fox = FoxgloveWriter(args.mcap, force=args.force)  # refuses a bad path up front
     try:
