@@ -385,6 +385,8 @@ report:                       # Table I's error bars (steerfuse/reports/stats.py
 
 tracking:
   experiment: table1          # MLflow experiment = the pipeline's name
+  adhoc_experiment: adhoc     # where a drive, bench runtime or export run by hand (not by
+                              # `dvc repro`, which sets DVC_STAGE) opens a new run
   uri: sqlite:///mlflow.db    # MLFLOW_TRACKING_URI overrides (e.g. a team server)
   enabled: true
   log_checkpoint: true        # the best checkpoint as a run artifact

@@ -175,10 +175,13 @@ def test_bad_input_is_one_clear_error(cl_dir: Path, tmp_path: Path, capsys) -> N
     assert not (tmp_path / "o").exists()  # nothing half-written
 
 
-def test_drive_command_pipeline_outputs_and_report(cl_dir: Path, tmp_path: Path, capsys) -> None:
+def test_drive_command_pipeline_outputs_and_report(
+    cl_dir: Path, tmp_path: Path, capsys, monkeypatch
+) -> None:
     """steerfuse drive for two rows and the expert, an MLflow run each, then the report."""
     from mlflow import MlflowClient
 
+    monkeypatch.setenv("DVC_STAGE", "drive")  # as the pipeline's stages run (not ad-hoc)
     pfile = tmp_path / "params.yaml"
     study = {"kind": "closedloop", "title": "closed loop test", "variants": ["lidar", "fused"]}
     pfile.write_text(yaml.safe_dump({**PARAMS, "study": study}))

@@ -210,6 +210,7 @@ class TrackingParams:
     """MLflow: the experiment is named after the pipeline; `MLFLOW_TRACKING_URI` overrides `uri`."""
 
     experiment: str = "table1"
+    adhoc_experiment: str = "adhoc"
     uri: str = "sqlite:///mlflow.db"
     enabled: bool = True
     log_checkpoint: bool = True
@@ -217,3 +218,5 @@ class TrackingParams:
     def __post_init__(self) -> None:
         if not self.experiment:
             raise ValueError("experiment must not be empty")
+        if not self.adhoc_experiment:
+            raise ValueError("adhoc_experiment must not be empty")

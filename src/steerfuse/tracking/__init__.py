@@ -10,11 +10,13 @@ base install imports it through `steerfuse bench runtime`.
 """
 
 from steerfuse.tracking.runs import (
+    ADHOC_STAGES,
     DATASET_CONTEXT_TAG,
     DIGEST_CHARS,
     EXPERIMENT_KIND,
     EXPERIMENT_KIND_TAG,
     PACKAGES,
+    PIPELINE_ENV,
     URI_ENV,
     TrackedRun,
     artifact_location,
@@ -28,17 +30,21 @@ from steerfuse.tracking.runs import (
     mark_experiment_kind,
     open_run,
     package_versions,
+    pipeline_stage,
+    run_experiment,
     run_params,
     source_tags,
     tracking_uri,
 )
 
 __all__ = [
+    "ADHOC_STAGES",
     "DATASET_CONTEXT_TAG",
     "DIGEST_CHARS",
     "EXPERIMENT_KIND",
     "EXPERIMENT_KIND_TAG",
     "PACKAGES",
+    "PIPELINE_ENV",
     "URI_ENV",
     "TrackedRun",
     "artifact_location",
@@ -52,6 +58,8 @@ __all__ = [
     "mark_experiment_kind",
     "open_run",
     "package_versions",
+    "pipeline_stage",
+    "run_experiment",
     "run_params",
     "source_tags",
     "tracking_uri",

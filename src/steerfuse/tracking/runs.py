@@ -7,6 +7,12 @@ and an interrupted training resumed later continues its run.
 
 The tracking URI is `MLFLOW_TRACKING_URI` when set, else `tracking.uri` (default
 `sqlite:///mlflow.db`, a relative sqlite path taken from the repository root).
+
+Ad-hoc runs stay out of the comparison: a `drive`, `bench runtime` or `export` typed by hand
+(not a stage of `dvc repro` / `dvc exp run`, which set `DVC_STAGE` for every command they
+run) that would open a new run opens it in `tracking.adhoc_experiment`, so the pipeline's
+experiment holds one run per row and seed. One that finds its model's run (an export of a
+trained row, a benchmark of an exported model) still logs into that run.
 """
 
 from __future__ import annotations
@@ -27,6 +33,10 @@ from typing import Any
 from steerfuse.config import Params, TrackingParams
 
 URI_ENV = "MLFLOW_TRACKING_URI"
+# set by DVC (`dvc repro`, `dvc exp run`) to the stage's name for every command it runs
+PIPELINE_ENV = "DVC_STAGE"
+# stages that are also run by hand: outside the pipeline their new runs are ad-hoc
+ADHOC_STAGES = ("drive", "benchmark", "export")
 PACKAGES = ("steerfuse", "torch", "torchvision", "lightning", "torchmetrics", "numpy", "mlflow")
 _SQLITE = "sqlite:///"
 # MLflow's own tag names, so that its UI shows them in their usual places
@@ -276,6 +286,19 @@ def artifact_location(uri: str) -> str | None:
     return None
 
 
+def pipeline_stage() -> str | None:
+    """The DVC stage this command runs as (`DVC_STAGE`), or None when run by hand."""
+    return os.environ.get(PIPELINE_ENV) or None
+
+
+def run_experiment(cfg: TrackingParams, stage: str) -> str:
+    """The experiment a new run of `stage` opens in: the pipeline's, or for a drive,
+    benchmark or export run by hand, `cfg.adhoc_experiment`."""
+    if stage in ADHOC_STAGES and pipeline_stage() is None:
+        return cfg.adhoc_experiment
+    return cfg.experiment
+
+
 def _experiment_id(client: Any, name: str, location: str | None) -> str:
     experiment = client.get_experiment_by_name(name)
     if experiment is not None:
@@ -323,9 +346,12 @@ def open_run(
                 run = None
         except MlflowException:
             run = None
+    experiment = cfg.experiment
     if run is None:
-        experiment_id = _experiment_id(client, cfg.experiment, artifact_location(uri))
+        experiment = run_experiment(cfg, stage)
+        experiment_id = _experiment_id(client, experiment, artifact_location(uri))
         mark_experiment_kind(client, experiment_id)
+        dvc_stage = pipeline_stage()
         run = client.create_run(
             experiment_id,
             run_name=name or variant,
@@ -335,13 +361,16 @@ def open_run(
                 # runs of one row over train.seeds share steerfuse.variant: group by it in the UI
                 "steerfuse.seed": str(params.train.seed),
                 "steerfuse.pipeline": cfg.experiment,
+                "steerfuse.adhoc": str(dvc_stage is None and stage in ADHOC_STAGES).lower(),
+                **({"steerfuse.dvc_stage": dvc_stage} if dvc_stage else {}),
                 **source_tags(root, stage),
             },
         )
     else:
         mark_experiment_kind(client, run.info.experiment_id)
         client.update_run(run.info.run_id, status="RUNNING")
-    tracked = TrackedRun(client, run.info.run_id, cfg.experiment, uri)
+        experiment = client.get_experiment(run.info.experiment_id).name
+    tracked = TrackedRun(client, run.info.run_id, experiment, uri)
     tracked.set_tags({f"steerfuse.stage.{stage}": time.strftime("%Y-%m-%dT%H:%M:%S")})
     status = "FINISHED"
     try:
