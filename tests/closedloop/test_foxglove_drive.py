@@ -96,6 +96,7 @@ def test_a_recorded_drive_is_the_drive_and_the_file_holds_it(
     assert scan["frame_id"] == "base_link" and scan["start_angle"] == lidar.angle_min_rad
 
 
+@pytest.mark.slow  # two drives and a rewrite through the command (~20 s)
 def test_drive_command_writes_every_start_one_after_another(cl_dir: Path, tmp_path: Path) -> None:
     pfile = tmp_path / "params.yaml"
     starts = [{"track": "oval", "seed": 301}, {"track": "oval", "seed": 302}]

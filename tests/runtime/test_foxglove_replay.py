@@ -190,3 +190,33 @@ def test_writer_refuses_time_going_back_and_drops_its_file(tmp_path: Path) -> No
     _, counts, messages = _read(out)
     assert counts == {"/scan": 1} and messages[0][2]["ranges"] == [1.0, 0.0, 0.0, 2.0]
     assert messages[0][2]["end_angle"] == pytest.approx(0.5)
+
+
+LAYOUT = Path(__file__).resolve().parents[2] / "docs/assets/steerfuse.foxglove-layout.json"
+
+
+def test_the_shipped_layout_names_only_topics_and_fields_that_are_written() -> None:
+    from steerfuse.runtime import foxglove
+
+    layout = json.loads(LAYOUT.read_text())
+    panels = layout["configById"]
+
+    def leaves(node) -> list[str]:
+        return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
+
+    assert sorted(leaves(layout["layout"])) == sorted(panels)  # every panel placed, once
+    topics = {v for k, v in vars(foxglove).items() if k.isupper() and str(v).startswith("/")}
+    schema = {
+        foxglove.STEERING: "steerfuse.Steering",
+        foxglove.LATENCY: "steerfuse.Latency",
+        foxglove.CONTROL: "steerfuse.Control",
+    }
+    images = [p["imageMode"]["imageTopic"] for k, p in panels.items() if k.startswith("Image!")]
+    assert sorted(images) == [foxglove.DEPTH, foxglove.EVENTS]
+    scene = next(p for k, p in panels.items() if k.startswith("3D!"))
+    assert set(scene["topics"]) <= topics and scene["followTf"] == foxglove.BASE_FRAME
+    series = [s["value"] for k, p in panels.items() if k.startswith("Plot!") for s in p["paths"]]
+    assert len(series) == 5
+    for path in series:
+        topic, field = path.split(".", 1)
+        assert field in foxglove.SERIES[schema[topic]], path

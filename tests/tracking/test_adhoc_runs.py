@@ -95,6 +95,7 @@ def test_the_adhoc_experiment_is_a_parameter(tmp_path: Path, monkeypatch) -> Non
         load_params(pfile, missing_ok=True)
 
 
+@pytest.mark.slow  # dvc init + repro (~15 s)
 @pytest.mark.skipif(shutil.which("dvc") is None, reason="dvc not installed")
 def test_dvc_repro_tells_its_commands_they_run_in_the_pipeline(tmp_path: Path) -> None:
     """The detection rests on DVC itself: a one-stage pipeline run by `dvc repro`."""
