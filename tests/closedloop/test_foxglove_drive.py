@@ -14,7 +14,7 @@ from tiny_model import PARAMS
 from steerfuse.cli import main
 from steerfuse.closedloop.loop import drive
 from steerfuse.closedloop.recording import DriveRecorder
-from steerfuse.runtime.foxglove import FoxgloveWriter
+from steerfuse.runtime.foxglove import foxglove_file
 from steerfuse.runtime.runner import SteeringRunner
 
 
@@ -45,7 +45,7 @@ def test_a_recorded_drive_is_the_drive_and_the_file_holds_it(
     runner = SteeringRunner(cl_dir / "fused.onnx", threads=1)
     plain = drive(cl_params, start, runner, camera=True, duration_s=0.8)
     out = tmp_path / "d.mcap"
-    with FoxgloveWriter(out) as writer:
+    with foxglove_file(out) as writer:
         rec = DriveRecorder(writer)
         log = drive(cl_params, start, runner, camera=True, duration_s=0.8, recorder=rec)
     # the recorder only watches: the same trajectory and commands as without it

@@ -21,7 +21,7 @@ from steerfuse.bags.reader import open_bag
 from steerfuse.cli import main
 from steerfuse.config import load_params
 from steerfuse.data.plan import plan_bag
-from steerfuse.runtime.foxglove import FoxgloveWriter, ReplayRecorder, event_rgb
+from steerfuse.runtime.foxglove import ReplayRecorder, event_rgb, foxglove_file
 from steerfuse.runtime.movie import event_image
 from steerfuse.runtime.replay import replay_bag
 from steerfuse.runtime.runner import SteeringRunner
@@ -179,14 +179,17 @@ def test_bad_mcap_paths_are_refused_and_nothing_is_left(
 
 def test_writer_refuses_time_going_back_and_drops_its_file(tmp_path: Path) -> None:
     out = tmp_path / "x.mcap"
-    with pytest.raises(ValueError, match="before the previous"), FoxgloveWriter(out) as w:
+    with pytest.raises(ValueError, match="before the previous"), foxglove_file(out) as w:
         w.series("/latency", "steerfuse.Latency", 10, 10, {"latency_ms": 1.0})
         w.series("/latency", "steerfuse.Latency", 5, 5, {"latency_ms": 1.0})
     assert list(tmp_path.iterdir()) == []
-    rec = ReplayRecorder(FoxgloveWriter(out))
-    rec.begin(-1.0, 0.5, ("on_0", "off_0"))
-    rec.scan(0, 0, np.array([1.0, np.inf, np.nan, 2.0], np.float32))
-    rec.writer.close()
+    stale = tmp_path / f".{out.name}.999999999.x.tmp"  # left by a writer killed with -9
+    stale.write_bytes(b"")
+    with foxglove_file(out) as writer:
+        rec = ReplayRecorder(writer)
+        rec.begin(-1.0, 0.5, ("on_0", "off_0"))
+        rec.scan(0, 0, np.array([1.0, np.inf, np.nan, 2.0], np.float32))
+    assert sorted(tmp_path.iterdir()) == [out]  # the stale temporary is gone too
     _, counts, messages = _read(out)
     assert counts == {"/scan": 1} and messages[0][2]["ranges"] == [1.0, 0.0, 0.0, 2.0]
     assert messages[0][2]["end_angle"] == pytest.approx(0.5)

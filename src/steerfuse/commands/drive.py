@@ -60,30 +60,23 @@ def run(args: argparse.Namespace) -> int:
     if duration is not None:
         laps = 0  # drive for the time given, however many laps that is
     name = args.name or (EXPERT if args.expert else Path(args.model).stem)
+    drive_args = (params, name, None if args.expert else args.model)
+    drive_kw = {
+        "starts": starts,
+        "laps": laps,
+        "duration_s": duration,
+        "out": args.out,
+        "root": args.root,
+    }
     fox = None
     if args.mcap:
         from steerfuse.closedloop.recording import DriveRecorder
-        from steerfuse.runtime.foxglove import FoxgloveWriter
+        from steerfuse.runtime.foxglove import foxglove_file
 
-        fox = FoxgloveWriter(args.mcap, force=args.force)  # refuses a bad path up front
-    try:
-        record = drive_row(
-            params,
-            name,
-            None if args.expert else args.model,
-            starts=starts,
-            laps=laps,
-            duration_s=duration,
-            out=args.out,
-            root=args.root,
-            recorder=None if fox is None else DriveRecorder(fox),
-        )
-    except BaseException:
-        if fox is not None:
-            fox.abort()
-        raise
-    if fox is not None:
-        fox.close()
+        with foxglove_file(args.mcap, force=args.force) as fox:  # a bad path: refused first
+            record = drive_row(*drive_args, **drive_kw, recorder=DriveRecorder(fox))
+    else:
+        record = drive_row(*drive_args, **drive_kw)
     a = record["aggregate"]
     print(f"{name}: {a['drives']} drives in {record['wall_s']:.1f} s wall")
     for d in record["drives"]:

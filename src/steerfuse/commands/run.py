@@ -67,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
         raise SteerfuseError(f"--threads must not be negative, got {threads}")
     if args.csv and Path(args.csv).is_dir():
         raise SteerfuseError("is a folder, not a file", file=args.csv)
-    from steerfuse.runtime.foxglove import FoxgloveWriter, ReplayRecorder, check_output
+    from steerfuse.runtime.foxglove import ReplayRecorder, check_output, foxglove_file
     from steerfuse.runtime.session import SessionConfig
 
     if args.mcap:
@@ -75,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
     session = SessionConfig.from_params(params.runtime, threads=threads)
     runner = SteeringRunner(args.model, session=session)
     if args.mcap:
-        with FoxgloveWriter(args.mcap, force=args.force) as fox:
+        with foxglove_file(args.mcap, force=args.force) as fox:
             result = replay_bag(
                 runner, args.bag, params, strict=strict, recorder=ReplayRecorder(fox)
             )

@@ -18,15 +18,16 @@ plain numbers and numpy arrays; `ReplayRecorder` is `replay_bag`'s hook (the dri
 from __future__ import annotations
 
 import base64
+import contextlib
 import json
 import math
-import os
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any, BinaryIO
 
 import numpy as np
 
+from steerfuse.atomic import atomic_path
 from steerfuse.errors import SteerfuseError
 
 PROFILE = ""  # no ROS profile: Foxglove's own JSON schemas
@@ -196,22 +197,34 @@ def check_output(path: str | Path, *, force: bool) -> Path:
     return out
 
 
+@contextlib.contextmanager
+def foxglove_file(path: str | Path, *, force: bool = False) -> Iterator[FoxgloveWriter]:
+    """A `FoxgloveWriter` whose file appears at `path` only once it is complete: written to a
+    temporary sibling (`atomic_path`) and renamed on success; an error or an interrupt leaves
+    no partial file and any older file at `path` as it was."""
+    out = check_output(path, force=force)
+    with atomic_path(out) as tmp:
+        writer = FoxgloveWriter(tmp, name=str(out))
+        try:
+            yield writer
+        except BaseException:
+            writer.discard()
+            raise
+        writer.close()
+
+
 class FoxgloveWriter:
-    """An MCAP file of Foxglove messages, written beside its target and renamed on `close`.
+    """An MCAP file of Foxglove messages at `path` (see `foxglove_file` for the safe way to
+    make one); `close` finishes it, `discard` just closes it."""
 
-    Use as a context manager: an exception removes the partial file and leaves any older
-    file at `path` as it was.
-    """
-
-    def __init__(self, path: str | Path, *, force: bool = False) -> None:
+    def __init__(self, path: str | Path, *, name: str | None = None) -> None:
         from mcap.writer import Writer
 
-        self.path = check_output(path, force=force)
-        self._tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
+        self.path = Path(path)
         try:
-            self._fh: BinaryIO = open(self._tmp, "wb")  # noqa: SIM115 (closed in close/abort)
+            self._fh: BinaryIO = open(self.path, "wb")  # noqa: SIM115 (closed in close/discard)
         except OSError as exc:
-            raise SteerfuseError(f"cannot write ({exc.strerror})", file=str(self.path)) from None
+            raise SteerfuseError(f"cannot write ({exc.strerror})", file=name or str(path)) from None
         self._mcap = Writer(self._fh)
         self._mcap.start(profile=PROFILE, library=LIBRARY)
         self._schemas: dict[str, int] = {}
@@ -371,24 +384,13 @@ class FoxgloveWriter:
 
     # -- end --------------------------------------------------------------------------------
     def close(self) -> None:
-        """Finish the file (summary, index) and rename it over `path`."""
+        """Finish the file: its summary and index."""
         self._mcap.finish()
         self._fh.close()
-        os.replace(self._tmp, self.path)
 
-    def abort(self) -> None:
-        """Drop the partial file."""
+    def discard(self) -> None:
+        """Close the unfinished file (its caller removes it)."""
         self._fh.close()
-        self._tmp.unlink(missing_ok=True)
-
-    def __enter__(self) -> FoxgloveWriter:
-        return self
-
-    def __exit__(self, kind, value, tb) -> None:
-        if kind is None:
-            self.close()
-        else:
-            self.abort()
 
 
 class ReplayRecorder:
