@@ -41,6 +41,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="DIR",
         help="write NAME.json and the plots here (default: metrics/drive, plots/drive)",
     )
+    parser.add_argument(
+        "--mcap",
+        metavar="FILE",
+        help="also write the drives for Foxglove: pose, walls, path, scans, the model's "
+        "images, predicted/commanded/expert steering, latency (docs/guides/foxglove.md)",
+    )
+    parser.add_argument("--force", action="store_true", help="replace an existing --mcap file")
     add_params_argument(parser)
     add_root_argument(parser)
 
@@ -78,16 +85,23 @@ def run(args: argparse.Namespace) -> int:
     if duration is not None:
         laps = 0  # drive for the time given, however many laps that is
     name = args.name or (EXPERT if args.expert else Path(args.model).stem)
-    record = drive_row(
-        params,
-        name,
-        None if args.expert else args.model,
-        starts=starts,
-        laps=laps,
-        duration_s=duration,
-        out=args.out,
-        root=args.root,
-    )
+    drive_args = (params, name, None if args.expert else args.model)
+    drive_kw = {
+        "starts": starts,
+        "laps": laps,
+        "duration_s": duration,
+        "out": args.out,
+        "root": args.root,
+    }
+    fox = None
+    if args.mcap:
+        from steerfuse.closedloop.recording import DriveRecorder
+        from steerfuse.runtime.foxglove import foxglove_file
+
+        with foxglove_file(args.mcap, force=args.force) as fox:  # a bad path: refused first
+            record = drive_row(*drive_args, **drive_kw, recorder=DriveRecorder(fox))
+    else:
+        record = drive_row(*drive_args, **drive_kw)
     a = record["aggregate"]
     print(f"{name}: {a['drives']} drives in {record['wall_s']:.1f} s wall")
     for d in record["drives"]:
@@ -100,4 +114,6 @@ def run(args: argparse.Namespace) -> int:
         f"completion {a['completion_rate']}, progress {a['progress_mean']}, collisions "
         f"{a['collisions']}, deadline misses {a['deadline_miss_share']}"
     )
+    if fox is not None:
+        print(f"Foxglove -> {args.mcap} ({sum(fox.counts.values())} messages)")
     return 0
