@@ -403,6 +403,8 @@ drive:
   render_px: 2.0              # camera renders every N px of motion (recordings: 1). Measured
                               # on one expert drive against 1 px, 4x4-block event counts: 2 px
                               # 0.97x the events, corr 0.990, 2-3x faster; 4 px 0.91x, 0.974
+  workers: 0                  # drives at once, one process each (closedloop/parallel.py);
+                              # 0 = all cores; 1 = one after the other in this process
   completion_progress: 0.99   # a lap counts as completed at this fraction (f1tenth_benchmarks)
   openloop_duration_s: 8.0    # expert drives this long with the model watching (0 = all)
   test_metrics_dir: metrics   # the main pipeline's metrics/RUN.json (the report's test RMSE)

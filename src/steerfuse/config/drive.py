@@ -63,6 +63,7 @@ class DriveParams:
     latency: Literal["fixed", "measured"] = "fixed"
     latency_s: float = 0.010
     render_px: float = 2.0
+    workers: int = 0  # drives run at once, one process each (closedloop/parallel.py); 0 = all cores
     completion_progress: float = 0.99  # a lap counts as completed at this fraction
     openloop_duration_s: float = 8.0
     # where the main pipeline's evaluate wrote metrics/RUN.json: the report's open-loop test RMSE
@@ -78,6 +79,8 @@ class DriveParams:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be a positive number")
+        if isinstance(self.workers, bool) or not isinstance(self.workers, int) or self.workers < 0:
+            raise ValueError("workers must be an integer >= 0 (0 = all cores)")
         if not (math.isfinite(self.latency_s) and self.latency_s >= 0):
             raise ValueError("latency_s must be a non-negative number of seconds")
         if not 0 < self.completion_progress <= 1:
