@@ -143,3 +143,40 @@ def test_bench_simulate_json(params_file, capsys):
     result = json.loads(out)
     assert result["sim_s_per_wall_s"] > 0 and result["peak_rss_mb"] > 0 and result["events"] > 0
     assert result["resolution"] == "88x66"
+
+
+def test_bench_simulate_closed_loop_json(params_file, capsys):
+    code, out, _ = _run(
+        capsys,
+        "bench",
+        "simulate",
+        "--closed-loop",
+        "--json",
+        "--duration",
+        "0.3",
+        "--params",
+        str(params_file),
+    )
+    assert code == 0
+    r = json.loads(out)
+    assert r["mode"] == "closed-loop" and r["threads"] == 1 and r["resolution"] == "88x66"
+    assert r["no_camera_sim_s_per_wall_s"] > r["recordings_camera"]["sim_s_per_wall_s"] > 0
+    assert r["drive_camera"]["render_px"] == 2.0 and r["recordings_camera"]["render_px"] == 1.0
+    assert r["drive_camera"]["events"] > 0 and r["recordings_camera"]["events"] > 0
+    blocks = r[f"blocks_{r['model_blocks']}x{r['model_blocks']}"]
+    assert 0.5 < blocks["ratio"] < 1.5 and -1 <= blocks["corr"] <= 1
+    assert r["cpu"] and r["cores"] >= 1 and len(r["load_average"]) == 3
+
+
+def test_bench_simulate_closed_loop_bad_track(params_file, capsys):
+    code, _, err = _run(
+        capsys,
+        "bench",
+        "simulate",
+        "--closed-loop",
+        "--track",
+        "nowhere",
+        "--params",
+        str(params_file),
+    )
+    assert code != 0 and "unknown track 'nowhere'" in err

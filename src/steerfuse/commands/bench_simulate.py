@@ -1,8 +1,28 @@
-"""`steerfuse bench simulate`: recording speed, event rate and peak memory of the simulator."""
+"""`steerfuse bench simulate`: recording speed, event rate and peak memory of the simulator;
+with `--closed-loop`, what it costs a closed-loop drive, on one core."""
 
 from __future__ import annotations
 
 import argparse
+import os
+import platform
+
+THREAD_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
+
+
+def machine() -> dict[str, object]:
+    """The CPU's name, its core count and the load average (the figures depend on both)."""
+    name = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            name = next(ln.split(":", 1)[1].strip() for ln in f if ln.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    return {
+        "cpu": name,
+        "cores": os.cpu_count(),
+        "load_average": [round(x, 2) for x in os.getloadavg()],
+    }
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -19,9 +39,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="parameter file (default: params.yaml)",
     )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument(
+        "--closed-loop",
+        action="store_true",
+        help="instead of recording: an expert drive without camera, with the drive's camera "
+        "(drive.render_px) and with the recordings' one, on one thread; sim-s per wall-s and "
+        "the drive camera's block counts against the recordings'",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.closed_loop:
+        return _closed_loop(args)
     import json
     import resource
     import tempfile
@@ -83,10 +112,66 @@ def run(args: argparse.Namespace) -> int:
         "peak_rss_mb": round(peak_kb / 1024, 1),
         "worker_peak_rss_mb": round(worker_kb / 1024, 1),
         "messages": stats.messages,
+        **machine(),
     }
     if args.json:
         print(json.dumps(result))
     else:
         for key, value in result.items():
             print(f"{key:>22}: {value}")
+    return 0
+
+
+def _closed_loop(args: argparse.Namespace) -> int:
+    saved = {name: os.environ.get(name) for name in THREAD_ENV}
+    os.environ.update(dict.fromkeys(THREAD_ENV, "1"))  # before numpy and numba load their pools
+    try:
+        return _closed_loop_bench(args)
+    finally:  # an in-process caller (the tests) gets its environment back
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
+
+
+def _closed_loop_bench(args: argparse.Namespace) -> int:
+    import json
+
+    import cv2
+
+    from steerfuse.closedloop.simbench import closed_loop_bench
+    from steerfuse.config import DEFAULT_PARAMS, load_params
+    from steerfuse.errors import SteerfuseError
+    from steerfuse.sim.track import track_names
+
+    if not args.duration > 0:
+        raise SteerfuseError(f"--duration must be positive, got {args.duration}")
+    if args.track not in track_names():
+        raise SteerfuseError(f"unknown track {args.track!r} (known: {', '.join(track_names())})")
+    params = load_params(args.params, missing_ok=args.params == str(DEFAULT_PARAMS))
+    threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    cam = params.calibration.camera
+    before = machine()
+    try:
+        figures = closed_loop_bench(params, args.track, args.seed, args.duration)
+    finally:
+        cv2.setNumThreads(threads)
+    result = {
+        "mode": "closed-loop",
+        "resolution": f"{cam.width}x{cam.height}",
+        "model_blocks": params.extract.downscale,
+        "track": args.track,
+        "seed": args.seed,
+        "threads": 1,
+        **figures,
+        **before,
+        "load_average_after": machine()["load_average"],
+    }
+    if args.json:
+        print(json.dumps(result))
+    else:
+        for key, value in result.items():
+            print(f"{key:>28}: {value}")
     return 0
