@@ -160,7 +160,8 @@ def test_bench_simulate_closed_loop_json(params_file, capsys):
     assert code == 0
     r = json.loads(out)
     assert r["mode"] == "closed-loop" and r["threads"] == 1 and r["resolution"] == "88x66"
-    assert r["no_camera_sim_s_per_wall_s"] > r["recordings_camera"]["sim_s_per_wall_s"] > 0
+    assert r["no_camera"]["sim_s_per_cpu_s"] > r["recordings_camera"]["sim_s_per_cpu_s"] > 0
+    assert r["drive_camera"]["sim_s_per_wall_s"] > 0
     assert r["drive_camera"]["render_px"] == 2.0 and r["recordings_camera"]["render_px"] == 1.0
     assert r["drive_camera"]["events"] > 0 and r["recordings_camera"]["events"] > 0
     blocks = r[f"blocks_{r['model_blocks']}x{r['model_blocks']}"]

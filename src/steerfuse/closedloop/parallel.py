@@ -17,7 +17,12 @@ import multiprocessing as mp
 import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, TypeVar
+
+if TYPE_CHECKING:  # the workers import these themselves, after their thread settings
+    from steerfuse.closedloop.loop import DriveLog
+    from steerfuse.config import Params
+    from steerfuse.config.drive import DriveStart
 
 J = TypeVar("J")
 R = TypeVar("R")
@@ -35,8 +40,8 @@ THREAD_ENV = (
 class DriveJob:
     """One `closedloop.loop.drive` call, picklable: the model by its path."""
 
-    params: Any  # steerfuse.config.Params (frozen dataclasses: picklable)
-    start: Any  # steerfuse.config.drive.DriveStart
+    params: Params  # frozen dataclasses: picklable
+    start: DriveStart
     model: str | None  # exported .onnx (None: the expert drives)
     camera: bool
     duration_s: float | None = None
@@ -53,7 +58,7 @@ def single_threaded() -> None:
     cv2.setNumThreads(1)
 
 
-def run_drive_job(job: DriveJob):
+def run_drive_job(job: DriveJob) -> DriveLog:
     """The worker side: make the runner (1 thread) and drive; returns the DriveLog."""
     from steerfuse.closedloop.loop import drive
     from steerfuse.runtime.runner import SteeringRunner

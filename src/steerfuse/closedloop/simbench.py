@@ -26,12 +26,17 @@ from steerfuse.sim.simulator import Simulator
 @dataclass(frozen=True)
 class CameraRun:
     wall_s: float
+    cpu_s: float  # this process's CPU time (on a shared machine, closer to an idle one's wall)
     sim_s: float
     blocks: np.ndarray | None  # (rows, cols) events per block over the drive; None: no camera
 
     @property
     def sim_s_per_wall_s(self) -> float:
         return self.sim_s / self.wall_s if self.wall_s > 0 else float("inf")
+
+    @property
+    def sim_s_per_cpu_s(self) -> float:
+        return self.sim_s / self.cpu_s if self.cpu_s > 0 else float("inf")
 
 
 def camera_params(params: Params, max_px: float) -> Params:
@@ -53,18 +58,19 @@ def expert_drive(
         obs = sim.reset()
         index = route.project(np.array([obs.x, obs.y]))
         steps = max(1, round(duration_s / sim.dt))
-        wall = 0.0
+        wall = cpu = 0.0
         for _ in range(steps):
             steering = driver.command(obs.time_ns)
             speed = route.value_at(route.speed, route.s[index]) * params.drive.speed_scale
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             obs = sim.step(steering, speed)
             wall += time.perf_counter() - t0
+            cpu += time.process_time() - c0
             index = route.project(np.array([obs.x, obs.y]), index)
             if blocks is not None and len(obs.events):
                 ev = obs.events
                 np.add.at(blocks, (ev["y"] // ds, ev["x"] // ds), 1)
-        return CameraRun(wall, steps * sim.dt, blocks)
+        return CameraRun(wall, cpu, steps * sim.dt, blocks)
 
 
 def block_agreement(test: np.ndarray, reference: np.ndarray) -> dict[str, float]:
@@ -83,20 +89,28 @@ def closed_loop_bench(params: Params, track: str, seed: int, duration_s: float) 
     drive = expert_drive(camera_params(params, drive_px), track, seed, duration_s, camera=True)
     record = expert_drive(camera_params(params, record_px), track, seed, duration_s, camera=True)
     ds = params.extract.downscale
+
+    def figures(run: CameraRun) -> dict:
+        return {
+            "sim_s_per_wall_s": round(run.sim_s_per_wall_s, 3),
+            "sim_s_per_cpu_s": round(run.sim_s_per_cpu_s, 3),
+        }
+
     return {
         "sim_s": round(none.sim_s, 3),
-        "no_camera_sim_s_per_wall_s": round(none.sim_s_per_wall_s, 3),
+        "no_camera": figures(none),
         "drive_camera": {
             "render_px": drive_px,
-            "sim_s_per_wall_s": round(drive.sim_s_per_wall_s, 3),
+            **figures(drive),
             "events": int(drive.blocks.sum()),
         },
         "recordings_camera": {
             "render_px": record_px,
-            "sim_s_per_wall_s": round(record.sim_s_per_wall_s, 3),
+            **figures(record),
             "events": int(record.blocks.sum()),
         },
         "drive_over_recordings_speed": round(drive.sim_s_per_wall_s / record.sim_s_per_wall_s, 3),
+        "drive_over_recordings_cpu_speed": round(drive.sim_s_per_cpu_s / record.sim_s_per_cpu_s, 3),
         f"blocks_{ds}x{ds}": {
             k: round(v, 4) for k, v in block_agreement(drive.blocks, record.blocks).items()
         },
