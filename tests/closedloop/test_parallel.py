@@ -52,6 +52,7 @@ def test_workers_resolve_to_cores_and_jobs() -> None:
         from_mapping(DriveParams, {"workers": -2}, where="drive")
 
 
+@pytest.mark.slow  # two drives twice, and two spawned workers importing the simulator
 def test_real_drives_are_identical_serial_and_parallel(cl_dir: Path) -> None:
     params = load_params(cl_dir / "params.yaml")
     model = str(cl_dir / "fused.onnx")
