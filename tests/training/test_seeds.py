@@ -116,3 +116,30 @@ def test_bad_seed_and_row_settings_are_refused(tmp_path) -> None:
         bad.write_text(text)
         with pytest.raises(SteerfuseError, match=fragment):
             load_params(bad)
+
+
+def test_without_seed_readers_find_the_pipelines_first_seed(seeded, mini, tmp_path) -> None:
+    """After `dvc repro` only models/NAME@sS exist: `evaluate --variant NAME` (no --seed)
+    reads the first seed's run and writes under that name, as the pipeline does."""
+    import shutil
+
+    source, _ = seeded
+    root, params = mini.root(tmp_path, SEEDS)
+    shutil.copytree(source / "models" / "lidar@s1", root / "models" / "lidar@s1")
+    argv = ["evaluate", "--variant", "lidar", "--params", str(params), "--root", str(root)]
+    assert main(argv) == 0
+    assert (root / "metrics" / "lidar@s1.json").is_file()
+    assert not (root / "metrics" / "lidar.json").exists()
+
+
+def test_trained_name_prefers_a_plain_run_then_the_first_seed(tmp_path) -> None:
+    from steerfuse.commands._common import trained_name
+
+    (tmp_path / "p.yaml").write_text("train: {seeds: [3, 4]}\n")
+    params = load_params(tmp_path / "p.yaml")
+    assert trained_name(params, "ours", None, tmp_path) == "ours"  # nothing: reader's error
+    (tmp_path / "models" / "ours@s3").mkdir(parents=True)
+    assert trained_name(params, "ours", None, tmp_path) == "ours@s3"
+    assert trained_name(params, "ours", 4, tmp_path) == "ours@s4"
+    (tmp_path / "models" / "ours").mkdir()
+    assert trained_name(params, "ours", None, tmp_path) == "ours"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 
 def add_params_argument(parser: argparse.ArgumentParser) -> None:
@@ -37,7 +38,8 @@ def add_target_arguments(parser: argparse.ArgumentParser, verb: str) -> None:
         type=int,
         metavar="S",
         help="train/evaluate the run of seed S, named NAME@sS (the DVC stages pass one of "
-        "train.seeds); without it: seed train.seeds[0], named NAME",
+        "train.seeds); without it: seed train.seeds[0]; train names it NAME, evaluate reads "
+        "models/NAME, else the pipeline's models/NAME@sS of that seed",
     )
     add_params_argument(parser)
     add_root_argument(parser)
@@ -59,8 +61,32 @@ def with_seed(params, name: str, seed: int | None):
     return params, (name if seed is None else run_name(name, seed))
 
 
-def resolve_target(args: argparse.Namespace):
-    """(params, variant, name) for `--variant` / `--run` (+ `--seed`)."""
+def trained_name(params, name: str, seed: int | None, root: str | Path) -> str:
+    """The model folder a command that reads a trained run uses (evaluate, export, robustness).
+
+    With a seed: `NAME@sS`. Without one: `models/NAME` when `steerfuse train` wrote it without
+    `--seed`, else the pipeline's run of the first seed, `models/NAME@sS` with S =
+    `train.seeds[0]` (what `dvc repro` writes), so that a command typed after `make run`
+    finds the model. Neither there: NAME (the reading command's own error then says so).
+    """
+    from steerfuse.config.train import run_name
+
+    if seed is not None:
+        return run_name(name, seed)
+    models = Path(root) / params.paths.models
+    seeded = run_name(name, params.train.seeds[0])
+    for candidate in (name, seeded):
+        if (models / candidate).is_dir():
+            return candidate
+    return name  # nothing trained yet: the reader's own error names models/NAME
+
+
+def resolve_target(args: argparse.Namespace, *, trained: bool = False):
+    """(params, variant, name) for `--variant` / `--run` (+ `--seed`).
+
+    `trained`: the command reads a trained run (evaluate): without `--seed` the name is the
+    one `trained_name` finds.
+    """
     from steerfuse.config import load_params
     from steerfuse.errors import SteerfuseError
 
@@ -68,15 +94,18 @@ def resolve_target(args: argparse.Namespace):
         if args.variant is None:
             raise SteerfuseError("give --variant NAME (or --run NAME of a study)")
         params, name = with_seed(load_params(args.params), args.variant, args.seed)
-        return params, args.variant, name
-    params = load_params(args.params, run=args.run)
-    spec = params.study.run(args.run)
-    if args.variant is not None and args.variant != spec.variant:
-        raise SteerfuseError(
-            f"run {args.run!r} trains {spec.variant!r}, not {args.variant!r}", file=args.params
-        )
-    params, name = with_seed(params, args.run, args.seed)
-    return params, spec.variant, name
+        variant = args.variant
+    else:
+        params = load_params(args.params, run=args.run)
+        variant = params.study.run(args.run).variant
+        if args.variant is not None and args.variant != variant:
+            raise SteerfuseError(
+                f"run {args.run!r} trains {variant!r}, not {args.variant!r}", file=args.params
+            )
+        params, name = with_seed(params, args.run, args.seed)
+    if trained and args.seed is None:
+        name = trained_name(params, name, None, args.root)
+    return params, variant, name
 
 
 def add_model_argument(parser: argparse.ArgumentParser, *, required: bool = True) -> None:
@@ -106,8 +135,6 @@ def add_trained_row_arguments(parser: argparse.ArgumentParser, help_variant: str
     add_root_argument(parser)
 
 
-def trained_row_name(args: argparse.Namespace) -> str | None:
-    """The model folder `--variant`/`--seed` name (None: the variant's own, seed unsaid)."""
-    from steerfuse.config.train import run_name
-
-    return None if args.seed is None else run_name(args.variant, args.seed)
+def trained_row_name(args: argparse.Namespace, params) -> str:
+    """The model folder `--variant`/`--seed` name (see `trained_name` without `--seed`)."""
+    return trained_name(params, args.variant, args.seed, args.root)

@@ -12,7 +12,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    params, variant, name = resolve_target(args)
+    params, variant, name = resolve_target(args, trained=True)
     from steerfuse.training.evaluate import evaluate_variant
 
     result = evaluate_variant(params, variant, root=args.root, name=name)

@@ -24,7 +24,7 @@ def run(args: argparse.Namespace) -> int:
     from steerfuse.progress import Progress
 
     params = load_params(args.params)
-    model = trained_row_name(args)
+    model = trained_row_name(args, params)
     clock = Progress("export", 0, mode="lines")
     report = export_variant(
         params, args.variant, root=args.root, force=args.force, quantize=args.int8, model=model

@@ -15,7 +15,7 @@ def run(args: argparse.Namespace) -> int:
     from steerfuse.config import load_params
 
     params = load_params(args.params)
-    model = trained_row_name(args)
+    model = trained_row_name(args, params)
     from steerfuse.training.robustness import evaluate_robustness, results_file
 
     result = evaluate_robustness(params, args.variant, root=args.root, model=model)
