@@ -6,7 +6,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test install lint format clean
+.PHONY: run test docs install lint format clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -22,6 +22,10 @@ run: $(STAMP)
 test: $(STAMP)
 	. $(BIN)/activate && python -m pytest -q --durations=25
 
+# The docs site in site/ (strict: a broken link or anchor fails; not -q, which hides them).
+docs: $(STAMP)
+	. $(BIN)/activate && NO_MKDOCS_2_WARNING=1 mkdocs build --strict
+
 lint: $(STAMP)
 	$(BIN)/ruff format --check src tests && $(BIN)/ruff check src tests
 
@@ -29,4 +33,4 @@ format: $(STAMP)
 	$(BIN)/ruff format src tests && $(BIN)/ruff check --fix src tests
 
 clean:
-	rm -rf $(VENV) .pytest_cache .ruff_cache
+	rm -rf $(VENV) .pytest_cache .ruff_cache site
