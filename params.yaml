@@ -245,7 +245,7 @@ export:
   alias: candidate            # ... with this alias
   merge_branches: false       # true: both encoders as one grouped-conv trunk (one session's
                               # fastest graph); false keeps them apart for runtime.execution:
-                              # branches, faster still on 2 cores (README, issue 17)
+                              # branches, faster still on 2 cores (docs: Export and the car)
   centre_taps: true           # k x k convs that only see pooled 1x1 maps (RAMNet, SAFusion) as
                               # their centre taps: same outputs, RAMNet's file 2.0 -> ~0.1 GB
   quantization:               # INT8 static (onnxruntime.quantization), calibrated on training pairs
@@ -263,18 +263,18 @@ runtime:
                               # branches (one 1-thread session per encoder branch, at once)
   spinning: true              # idle onnxruntime threads spin-wait (bench runtime --sweep)
   head_threads: 0             # branches: the head session's threads (0 = all cores, never spinning;
-                              # CMX 51 -> 77 FPS, SAFusion 108 -> 127, ours unchanged: README)
+                              # CMX 51 -> 77 FPS, SAFusion 108 -> 127, ours unchanged)
   blocked_layout: true        # branches: cut from the batch-1 graph whose SE blocks stay in
-                              # onnxruntime's NCHWc layout (runtime/layout.py; README, issue 17)
+                              # onnxruntime's NCHWc layout (runtime/layout.py)
   huge_pages: true            # the sessions' weights collapsed onto 2 MiB pages (Linux 6.1+
-                              # madvise MADV_COLLAPSE; runtime/hugepages.py; README, issue 17)
+                              # madvise MADV_COLLAPSE; runtime/hugepages.py)
   fast_preprocessing: true    # depth map, event frame, normalisation by compiled (numba)
-                              # kernels: the same inputs as the numpy passes (README, issue 17)
+                              # kernels: the same inputs as the numpy passes
   optimized_dir: null         # folder caching onnxruntime's optimised graph for this CPU
   target_ratio: 1.12          # slower CPU: pass = end to end >= this x plain model alone
   warmup: 5                   # untimed runs before each block of timed runs
   repetitions: 200            # timed runs per configuration: at 50 the pass flipped in 1 of 5 runs
-                              # on the 2-core VM, at 200 none of 4 did (README, issue 17)
+                              # on a 2-core VM, at 200 none of 4 did
   bench_block: 25             # sessions interleaved in blocks of 25 timed runs (runtime/bench.py)
   bench_events_per_window: 50000  # synthetic events in one 25 ms window (DAVIS346 ~2 M ev/s)
   torch_eager: true           # PyTorch eager beside onnxruntime when torch is installed

@@ -19,7 +19,7 @@
 #
 #   dvc exp run --temp -n bench $(steerfuse params --params profiles/bench.yaml --dvc-set)
 #                                    # the whole pipeline as a DVC experiment: params.yaml
-#                                    # stays as committed (see the README's Profiles)
+#                                    # stays as committed (docs/guides/experiments.md)
 #   steerfuse train --variant ours --params profiles/bench.yaml      # or one row by hand
 #   steerfuse bench train --params profiles/bench.yaml               # re-project on this machine
 #

@@ -4,7 +4,7 @@
 #
 #   dvc exp run --temp -n paper $(steerfuse params --params profiles/paper.yaml --dvc-set)
 #                                    # the whole pipeline as a DVC experiment: params.yaml
-#                                    # stays as committed (see the README's Profiles)
+#                                    # stays as committed (docs/guides/experiments.md)
 #   steerfuse train --variant ours --params profiles/paper.yaml      # or one row by hand
 #
 # Several GPUs: train.compute.devices: N with strategy: ddp (and nodes: M on a cluster).

@@ -1,4 +1,4 @@
-# The resolution study (issue 17): what each input resolution costs in accuracy and buys in
+# The resolution study: what each input resolution costs in accuracy and buys in
 # end-to-end FPS on the car's CPU. `ours` at 87x65 (downscale 4), 173x130 (2) and the paper's
 # 346x260 (1), each through the ordinary subcommands with its own parameter file
 # (study.resolutions), sharing these bags and this recipe. steerfuse reads this file on top of

@@ -2,8 +2,8 @@
 # so that every command of README.md and docs/ runs on real outputs. Not for results.
 extends: ../../params.yaml
 sequences:
-  - {name: seq01_oval, split: train, seed: 101, duration_s: 3.0, track: oval}
-  - {name: seq06_hall, split: test, seed: 106, duration_s: 2.5, track: hall}
+  - {name: seq01_oval, split: train, seed: 101, duration_s: 2.5, track: oval}
+  - {name: seq06_hall, split: test, seed: 106, duration_s: 2.0, track: hall}
 sim:
   controller: {idle_start_s: 0.2, idle_end_s: 0.2}
   renderer: {max_px_per_render: 4.0}
@@ -18,6 +18,7 @@ train:
   eval_batch_size: 16
   normalisation: {stats_pairs: 16}
   progress: lines
+tracking: {enabled: false}   # MLflow's logging is not what the docs' commands test
 runtime:
   repetitions: 10
   warmup: 1
