@@ -190,7 +190,14 @@ def _run(argv: list[str], cwd: Path, timeout: float) -> subprocess.CompletedProc
 
 @pytest.fixture(scope="module")
 def project(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A copy of the repository after `dvc repro` on the tiny profile (as after `make run`)."""
+    """A copy of the repository after `dvc repro` on the tiny profile (as after `make run`).
+
+    `STEERFUSE_DOCS_PROJECT=DIR` reuses a copy that an earlier run prepared (to iterate on
+    the docs without rerunning the pipeline); the blocks may change what is in it.
+    """
+    reused = os.environ.get("STEERFUSE_DOCS_PROJECT")
+    if reused:
+        return Path(reused)
     if shutil.which("git") is None or not (REPO / ".git").exists():
         pytest.skip("needs git and a git checkout")
     base = tmp_path_factory.mktemp("docs")
