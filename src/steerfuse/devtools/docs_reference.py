@@ -16,6 +16,8 @@ import typing
 from pathlib import Path
 from typing import Any
 
+import yaml
+
 # a mapping line of params.yaml: indent, key, the rest (value and comment)
 _KEY = re.compile(r"^(?P<indent> *)(?P<key>[A-Za-z_][A-Za-z0-9_]*):(?P<rest>.*)$")
 
@@ -161,16 +163,34 @@ def _default(field: dataclasses.Field) -> Any:
     return dataclasses.MISSING
 
 
+def _plain(value: Any) -> Any:
+    """A default as params.yaml would write it (dataclasses as mappings, tuples as lists)."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {k: _plain(v) for k, v in dataclasses.asdict(value).items()}
+    if isinstance(value, tuple | list):
+        return [_plain(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    return value
+
+
 def _shown(value: Any) -> str:
     if value is dataclasses.MISSING:
         return "required"
-    if isinstance(value, tuple):
-        value = list(value)
-    if value is None:
-        return "`null`"
-    if isinstance(value, bool):
-        return f"`{str(value).lower()}`"
-    return f"`{value}`"
+    text = yaml.safe_dump(_plain(value), default_flow_style=True, width=10_000).strip()
+    text = text.removesuffix("...").strip()  # a scalar's document end marker
+    if len(text) > 100:
+        text = text[:96] + " ..."  # the whole value: params.yaml, `steerfuse params`
+    return f"`{text}`"
+
+
+def _lookup(mapping: Any, key: str) -> Any:
+    """The value at a dotted key of the parsed params.yaml (MISSING where it has none)."""
+    for part in key.split("."):
+        if not isinstance(mapping, dict) or part not in mapping:
+            return dataclasses.MISSING
+        mapping = mapping[part]
+    return mapping
 
 
 def _element_dataclass(tp: Any) -> type | None:
@@ -206,15 +226,17 @@ def params_reference(params_yaml: str | Path) -> str:
     """Markdown: every parameter key with its type, default (the dataclasses) and comment."""
     from steerfuse.config import Params
 
-    comments = yaml_comments(Path(params_yaml).read_text())
+    text = Path(params_yaml).read_text()
+    comments = yaml_comments(text)
+    values = yaml.safe_load(text) or {}
     rows = param_rows(Params, "")
     lines = [
         "# Parameter reference",
         "",
         "Every key of `params.yaml`, written when the docs are built: the type and the default",
         "come from the `steerfuse.config` dataclasses that validate the file, the comment from",
-        "`params.yaml` itself. A default is what a key gets when a parameter file leaves it",
-        "out; the value in `params.yaml` may differ (it is the pipeline's CPU default). A",
+        "`params.yaml` itself. The default is what a key gets when a parameter file leaves it",
+        "out; the `params.yaml` column is the value the pipeline runs with (its CPU default). A",
         "profile (`extends: ../params.yaml`) overrides a few keys; `steerfuse params --params",
         "FILE` prints every resolved value.",
         "",
@@ -228,10 +250,15 @@ def params_reference(params_yaml: str | Path) -> str:
                 "",
                 f"## `{top}`",
                 "",
-                "| key | type | default | comment |",
-                "|---|---|---|---|",
+                "| key | type | default | `params.yaml` | comment |",
+                "|---|---|---|---|---|",
             ]
         comment = comments.get(key.replace("[]", ""), "")
-        lines.append(f"| `{key}` | `{_cell(type_name)}` | {_cell(default)} | {_cell(comment)} |")
+        in_file = dataclasses.MISSING if "[]" in key else _lookup(values, key)
+        shown = "" if in_file is dataclasses.MISSING else _shown(in_file)
+        lines.append(
+            f"| `{key}` | `{_cell(type_name)}` | {_cell(default)} | {_cell(shown)} | "
+            f"{_cell(comment)} |"
+        )
     lines.append("")
     return "\n".join(lines)
