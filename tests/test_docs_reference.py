@@ -103,12 +103,15 @@ def test_results_pages_include_the_report_or_name_its_command(tmp_path: Path) ->
     (tmp_path / "reports" / "table1.png").write_bytes(b"\x89PNG")
     bench = tmp_path / "metrics" / "bench"
     bench.mkdir(parents=True)
-    (bench / "ours.json").write_text(json.dumps({"model_fps": 300.0, "end_to_end_fps": 200.5}))
+    machine = {"cpu": "AMD EPYC", "cpus": 2, "load_average_1min": 0.51}
+    bench_json = {"fps": 300.0, "end_to_end_fps": 200.5, "pass": False, "machine": machine}
+    (bench / "ours.json").write_text(json.dumps(bench_json))
     text, png = results_markdown(spec, tmp_path)
     assert png == tmp_path / "reports" / "table1.png"
     assert "| row | rmse |" in text and "![Table I](table1.png)" in text
     assert "at commit unknown" in text  # not a git checkout: said so, nothing invented
-    assert "| ours | 300.0 | 200.5 |" in benchmarks_markdown(tmp_path)
+    assert "measured on AMD EPYC, 2 CPUs, load average 0.5" in text
+    assert "| ours | 300.0 | 200.5 | False |" in benchmarks_markdown(tmp_path)
 
 
 def _site_copy(tmp_path: Path) -> Path:

@@ -102,14 +102,14 @@ def measured_machine(root: Path) -> str | None:
         except (OSError, ValueError):
             continue
         machine = data.get("machine") or {}
-        if isinstance(machine, dict):
-            parts = [
-                str(machine[k])
-                for k in ("cpu", "cpu_model", "processor", "cores", "threads")
-                if machine.get(k)
-            ]
-            if parts:
-                return ", ".join(parts)
+        if isinstance(machine, dict) and machine.get("cpu"):
+            parts = [str(machine["cpu"])]
+            if machine.get("cpus"):
+                parts.append(f"{machine['cpus']} CPUs")
+            load = machine.get("load_average_1min")
+            if isinstance(load, int | float):
+                parts.append(f"load average {load:.1f}")
+            return ", ".join(parts)
         for key in ("cpu", "cpu_model", "processor"):
             if data.get(key):
                 return str(data[key])
