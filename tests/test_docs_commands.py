@@ -218,8 +218,8 @@ def project(tmp_path_factory: pytest.TempPathFactory) -> Path:
         ["git", "-c", "user.email=ci@example.invalid", "-c", "user.name=ci", "commit", "-qm", "t"],
         [sys.executable, "-m", "dvc", "repro"],
     ]
-    for argv in steps:
-        done = _run(argv, root, timeout=1200)
+    for argv in steps:  # about 5 minutes on 2 idle cores; far longer on a loaded machine
+        done = _run(argv, root, timeout=3600)
         assert done.returncode == 0, f"{argv}:\n{done.stdout[-3000:]}\n{done.stderr[-3000:]}"
     assert (root / "exports" / "ours.onnx").is_file()
     assert (root / "models" / "ours@s0").is_dir()
@@ -228,11 +228,12 @@ def project(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.mark.slow
 @pytest.mark.parametrize("block", BLOCKS, ids=lambda b: b.id)
-def test_docs_command_works_as_written(block: Block, project: Path) -> None:
+def test_docs_command_works_as_written(block: Block, request: pytest.FixtureRequest) -> None:
     if block.skip is not None:
         pytest.skip(f"marked in {block.file}: {block.skip}")
-    if block.needs_real_bags and not (project.parent / "shared" / "real-bags").is_dir():
+    if block.needs_real_bags and _real_bags() is None:
         pytest.skip("needs ../shared/real-bags, absent here")
+    project: Path = request.getfixturevalue("project")  # only for the blocks that run
     done = _run(["bash", "-euo", "pipefail", "-c", block.code], project, timeout=600)
     assert done.returncode == block.exit_code, (
         f"{block.id} exited {done.returncode} (expected {block.exit_code}):\n{block.code}\n"
