@@ -22,6 +22,7 @@ from __future__ import annotations
 import os
 import re
 import shutil
+import signal
 import subprocess
 import sys
 from dataclasses import dataclass
@@ -34,6 +35,9 @@ TINY_PROFILE = REPO / "tests" / "docs" / "tiny.yaml"
 MARKER = re.compile(r"^<!--\s*docs-test:\s*(?P<body>.*?)\s*-->$")
 SKIP = re.compile(r"^skip\s+\((?P<reason>[^)]+)\)\s*(?P<rest>.*)$")
 EXIT = re.compile(r"^exit=(?P<code>\d+)$")
+# One block's limit: an export is about a minute of CPU on the tiny profile; a loaded machine
+# stretches that many times over.
+BLOCK_TIMEOUT_S = 1800
 
 
 @dataclass(frozen=True)
@@ -183,9 +187,23 @@ def _copy_repository(dest: Path) -> None:
 
 
 def _run(argv: list[str], cwd: Path, timeout: float) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        argv, cwd=cwd, env=_env(), capture_output=True, text=True, timeout=timeout
-    )
+    """Run in its own process group, so that a timeout ends the block's children too."""
+    with subprocess.Popen(
+        argv,
+        cwd=cwd,
+        env=_env(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    ) as proc:
+        try:
+            out, err = proc.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            out, err = proc.communicate()
+            err += f"\n[docs test] killed after {timeout:.0f} s"
+        return subprocess.CompletedProcess(argv, proc.returncode, out, err)
 
 
 @pytest.fixture(scope="module")
@@ -234,7 +252,7 @@ def test_docs_command_works_as_written(block: Block, request: pytest.FixtureRequ
     if block.needs_real_bags and _real_bags() is None:
         pytest.skip("needs ../shared/real-bags, absent here")
     project: Path = request.getfixturevalue("project")  # only for the blocks that run
-    done = _run(["bash", "-euo", "pipefail", "-c", block.code], project, timeout=600)
+    done = _run(["bash", "-euo", "pipefail", "-c", block.code], project, timeout=BLOCK_TIMEOUT_S)
     assert done.returncode == block.exit_code, (
         f"{block.id} exited {done.returncode} (expected {block.exit_code}):\n{block.code}\n"
         f"--- stdout\n{done.stdout[-3000:]}\n--- stderr\n{done.stderr[-3000:]}"
