@@ -21,6 +21,7 @@ EVENT_ARRAY = "dvs_msgs/msg/EventArray"
 ACKERMANN_DRIVE = "ackermann_msgs/msg/AckermannDrive"
 ACKERMANN_DRIVE_STAMPED = "ackermann_msgs/msg/AckermannDriveStamped"
 FLOAT64 = "std_msgs/msg/Float64"
+STRING = "std_msgs/msg/String"
 ODOMETRY = "nav_msgs/msg/Odometry"
 EVENT_PACKET = "event_camera_msgs/msg/EventPacket"
 

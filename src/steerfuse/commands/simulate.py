@@ -21,6 +21,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="NAME",
         help="take seed, duration and track from this entry of `sequences`",
     )
+    parser.add_argument(
+        "--dart-sigma-deg",
+        type=float,
+        metavar="DEG",
+        help="DART: Gaussian noise of this std on the executed steering (label = the expert's "
+        "intended command); default: the sequence's `dart`, else none",
+    )
+    parser.add_argument(
+        "--dart-tau-s",
+        type=float,
+        metavar="S",
+        help="DART: the noise's correlation time (Ornstein-Uhlenbeck; 0 = white; default 0.3)",
+    )
+    parser.add_argument("--dart-seed", type=int, metavar="N", help="DART: noise seed (default 0)")
     parser.add_argument("--format", choices=["ros1", "ros2"], help="default: sim.output.format")
     parser.add_argument(
         "--storage", choices=["sqlite3", "mcap"], help="ROS2 storage (default: sim.output.storage)"
@@ -47,6 +61,7 @@ def run(args: argparse.Namespace) -> int:
 
     params = load_params(args.params, missing_ok=args.params == str(DEFAULT_PARAMS))
     seed, duration, track = args.seed, args.duration, args.track
+    dart = None
     if args.sequence is not None:
         match = [s for s in params.sequences if s.name == args.sequence]
         if not match:
@@ -58,6 +73,8 @@ def run(args: argparse.Namespace) -> int:
         seed = seq.seed if seed is None else seed
         duration = seq.duration_s if duration is None else duration
         track = seq.track if track is None else track
+        dart = seq.dart
+    dart = _dart(args, dart)
     if seed is None or duration is None:
         raise SteerfuseError("give --seed and --duration (or --sequence NAME)")
     track = track or "random"
@@ -99,12 +116,41 @@ def run(args: argparse.Namespace) -> int:
                 flavour=flavour,
                 storage=storage,
                 on_second=bar.update,
+                dart=dart,
             )
     except OSError as exc:
         raise SteerfuseError(f"cannot write ({exc.strerror or exc})", file=str(out)) from None
     size = sum(f.stat().st_size for f in out.rglob("*")) if out.is_dir() else out.stat().st_size
+    noise = "" if dart is None else f", DART sigma {dart.sigma_deg:g} deg tau {dart.tau_s:g} s"
     print(
-        f"{out}: {duration:g}s on {track} (seed {seed}), {stats.events / 1e6:.1f}M events, "
+        f"{out}: {duration:g}s on {track} (seed {seed}{noise}), {stats.events / 1e6:.1f}M events, "
         f"{size / 1e6:.1f} MB in {stats.wall_s:.1f}s ({duration / stats.wall_s:.2f} sim-s/s)"
     )
     return 0
+
+
+def _dart(args: argparse.Namespace, dart):
+    """The sequence's DART setting with the command line's on top (validated), or None."""
+    import dataclasses
+
+    from steerfuse.config.common import Dart
+    from steerfuse.errors import SteerfuseError
+
+    given = {
+        k: v
+        for k, v in (
+            ("sigma_deg", args.dart_sigma_deg),
+            ("tau_s", args.dart_tau_s),
+            ("seed", args.dart_seed),
+        )
+        if v is not None
+    }
+    if not given:
+        return dart
+    if dart is None and "sigma_deg" not in given:
+        raise SteerfuseError("--dart-tau-s / --dart-seed need --dart-sigma-deg")
+    base = dataclasses.asdict(dart) if dart is not None else {"tau_s": 0.3}
+    try:
+        return Dart(**{**base, **given})
+    except ValueError as exc:
+        raise SteerfuseError(f"--dart: {exc}") from None

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -16,6 +17,12 @@ class Topics:
     ackermann: str = "/vesc/high_level/ackermann_cmd_mux/input/nav_1"
     servo: str = "/vesc/sensors/servo_position_command"
     odom: str = "/vesc/odom"
+    # written only by DART / DAgger recordings (steerfuse's own; extraction ignores them):
+    recording: str = "/steerfuse/recording"  # std_msgs/String, latched: JSON of how it was driven
+    executed: str = (
+        "/steerfuse/executed_cmd"  # AckermannDriveStamped per tick: what the car steered
+    )
+    injected: str = "/steerfuse/steering_noise"  # std_msgs/Float64 per tick: DART's injected noise
 
 
 @dataclass(frozen=True)
@@ -61,6 +68,29 @@ class Calibration:
 
 
 @dataclass(frozen=True)
+class Dart:
+    """DART (Laskey et al. 2017): Gaussian noise injected into the executed steering.
+
+    The noise is an Ornstein-Uhlenbeck process (first-order-filtered Gaussian) of stationary
+    standard deviation `sigma_deg` and correlation time `tau_s` (0 = white, fresh each control
+    tick); the executed command is clipped to the steering limit. `seed` picks the noise
+    sequence (with the sequence's own seed).
+    """
+
+    sigma_deg: float
+    tau_s: float
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("sigma_deg", "tau_s"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float):
+                raise ValueError(f"dart {name} must be a number, got {v!r}")
+            if not math.isfinite(v) or v < 0:
+                raise ValueError(f"dart {name} must be a finite number >= 0, got {v!r}")
+
+
+@dataclass(frozen=True)
 class Sequence:
     """One recording of the default dataset: simulated from `seed`, or a real bag at `bag`."""
 
@@ -70,7 +100,10 @@ class Sequence:
     duration_s: float = 10.0
     track: str = "random"
     bag: str | None = None
+    dart: Dart | None = None  # DART noise on the executed steering (simulated sequences only)
 
     def __post_init__(self) -> None:
+        if self.dart is not None and self.bag is not None:
+            raise ValueError(f"sequence {self.name}: dart only applies to simulated sequences")
         if self.duration_s <= 0:
             raise ValueError(f"sequence {self.name}: duration_s must be positive")

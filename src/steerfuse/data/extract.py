@@ -35,6 +35,7 @@ from steerfuse.bags.integrity import Violations
 from steerfuse.bags.reader import open_bag
 from steerfuse.config import Params
 from steerfuse.data.plan import BagPlan, plan_bag
+from steerfuse.data.provenance import check_sequence, read_provenance
 from steerfuse.data.source import BagFeed
 from steerfuse.data.splits import SPLITS, BagSplit, split_bag
 from steerfuse.data.storage import FORMAT, FORMAT_VERSION, MANIFEST, RANGES_DTYPE, SplitWriter
@@ -162,6 +163,8 @@ def _plan_all(inputs: list[BagInput], params: Params) -> list[BagPlan]:
 def _sequence_entry(
     plan: BagPlan, inp: BagInput, split: BagSplit, params: Params
 ) -> dict[str, Any]:
+    recording = read_provenance(inp.path, params.topics.recording)
+    check_sequence(recording, inp.name, inp.path, params)
     return {
         "name": plan.name,
         "bag": str(inp.path),
@@ -172,6 +175,7 @@ def _sequence_entry(
         "types": plan.topics.types,
         "steering_source": plan.topics.steering,
         "speed_source": plan.speed_source,
+        "recording": recording,  # how it was driven: plain | dart | dagger (data/provenance.py)
         "notes": plan.notes,
         **plan.preprocessing(params.extract).sequence_groups(),  # calibration, scan
         "counts": dict(plan.counts),

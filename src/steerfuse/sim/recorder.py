@@ -9,6 +9,7 @@ streamed to disk as they come: nothing of the bag is held in memory.
 from __future__ import annotations
 
 import heapq
+import json
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -23,13 +24,17 @@ from steerfuse.bags.types import (
     FLOAT64,
     LASER_SCAN,
     ODOMETRY,
+    STRING,
 )
 from steerfuse.bags.writer import BagWriter, serialize_event_array_cdr, serialize_event_array_ros1
 from steerfuse.config import Params
+from steerfuse.config.common import Dart
+from steerfuse.errors import SteerfuseError
 from steerfuse.sim.controller import PurePursuit
 from steerfuse.sim.davis import DavisDriver
 from steerfuse.sim.messages import MessageFactory
-from steerfuse.sim.simulator import Simulator
+from steerfuse.sim.pilots import DartPilot, ExpertPilot, Pilot
+from steerfuse.sim.simulator import Observation, Simulator
 
 NS = 1_000_000_000
 REORDER_HORIZON_S = 0.2  # longer than any latency below
@@ -43,6 +48,11 @@ class RecordStats:
     events: int = 0
     renders: int = 0
     driving_s: float = 0.0
+    end: str = "duration"  # duration | stopped (the `stop` callback ended it, e.g. a collision)
+    end_s: float | None = None  # sim time the recording ended at
+    ticks: int = 0
+    expert_ticks: int = 0  # ticks on which the expert's own command was executed
+    scans: int = 0
 
     @property
     def events_per_s(self) -> float:
@@ -78,17 +88,41 @@ def record(
     flavour: str | None = None,
     storage: str | None = None,
     on_second: Callable[[], None] | None = None,
+    dart: Dart | None = None,
+    pilot: PilotFactory | None = None,
+    stop: Callable[[Simulator, Observation], bool] | None = None,
 ) -> RecordStats:
     """Simulate `duration_s` seconds and write them to `out` (which must not exist);
-    `on_second` is called after each simulated second (progress)."""
+    `on_second` is called after each simulated second (progress).
+
+    Who steers: the pure pursuit, with `dart` noise on its executed command when given, or
+    `pilot(sim, controller)`. `stop(sim, obs)` true after a step ends the recording there
+    (a collision): nothing later than that moment is written. A recording that ends before
+    its second scan holds no scan pair: an error, and nothing is written."""
     wall0 = time.perf_counter()
     flavour = flavour or params.sim.output.format
     storage = storage or params.sim.output.storage
     stats = RecordStats(duration_s=duration_s)
+    if dart is not None and pilot is not None:
+        raise ValueError("give dart or pilot, not both")
+    if dart is not None:
+
+        def pilot(sim: Simulator, controller: PurePursuit) -> Pilot:
+            return DartPilot(controller, params.sim.vehicle, dart, seed)
+
     with Simulator(params, seed, track) as sim:
-        _record(params, sim, out, duration_s, flavour, storage, stats, on_second)
+        _record(params, sim, out, duration_s, flavour, storage, stats, on_second, pilot, stop)
     stats.wall_s = time.perf_counter() - wall0
+    if stats.scans < 2:
+        raise SteerfuseError(
+            f"a recording of zero length: it ended at {stats.end_s:.3f} s ({stats.end}) before "
+            "its second scan, so it holds no scan pair",
+            file=str(out),
+        )
     return stats
+
+
+PilotFactory = Callable[[Simulator, PurePursuit], Pilot]
 
 
 class _Car:
@@ -120,6 +154,29 @@ class _Car:
         ):
             self.bag.add_topic(topic, msgtype, callerid=node)
 
+    def add_provenance_topics(self, provenance: dict) -> None:
+        """DART / DAgger recordings: how they were driven, the executed command, the noise."""
+        topics, pubs = self.topics, self.pubs
+        self.bag.add_topic(topics.recording, STRING, callerid=pubs.controller_node, latching=True)
+        self.bag.add_topic(topics.executed, ACKERMANN_DRIVE_STAMPED, callerid=pubs.vesc_node)
+        if provenance.get("kind") == "dart":
+            self.bag.add_topic(topics.injected, FLOAT64, callerid=pubs.controller_node)
+        text = json.dumps(provenance, sort_keys=True)
+        msg = self.factory.ts.types[STRING](data=text)
+        self.put(self.start_ns, topics.recording, msg, STRING)
+
+    def executed(self, t_ns: int, tick, seq: int) -> None:
+        """What the car steered this tick (and DART's injected noise)."""
+        ack = self.factory.ackermann(
+            t_ns, seq, self.pubs.ackermann_frame, tick.executed, tick.speed
+        )
+        recv = t_ns + round(self.timing.vesc_latency_s * NS) + self.lat_ns
+        self.put(recv, self.topics.executed, ack, ACKERMANN_DRIVE_STAMPED)
+        if tick.noise is not None:
+            self.put(
+                t_ns + self.lat_ns, self.topics.injected, self.factory.float64(tick.noise), FLOAT64
+            )
+
     def next_seq(self, name: str) -> int:
         self.seq[name] += 1
         return self.seq[name] - 1
@@ -127,15 +184,16 @@ class _Car:
     def put(self, recv_ns: int, topic: str, msg, msgtype: str) -> None:
         self.queue.push(recv_ns, topic, self.bag.serialize(msg, msgtype))
 
-    def command(self, t_ns: int, steering: float, speed: float) -> float:
-        """The controller's Ackermann command and the VESC's servo value (returned)."""
+    def command(self, t_ns: int, steering: float, speed: float, executed: float) -> float:
+        """The controller's Ackermann command (`steering`, the label) and the VESC's servo
+        value for the `executed` steering (returned): the same but under DART / DAgger."""
         timing, servo = self.timing, self.servo
         ack = self.factory.ackermann(
             t_ns, self.next_seq("ack"), self.pubs.ackermann_frame, steering, speed
         )
         self.put(t_ns + self.lat_ns, self.topics.ackermann, ack, ACKERMANN_DRIVE_STAMPED)
         servo_value = float(
-            np.clip(servo.gain * steering + servo.offset, timing.servo_min, timing.servo_max)
+            np.clip(servo.gain * executed + servo.offset, timing.servo_min, timing.servo_max)
         )
         servo_ns = t_ns + round(timing.vesc_latency_s * NS)
         self.put(
@@ -207,12 +265,15 @@ def _record(
     storage: str,
     stats: RecordStats,
     on_second: Callable[[], None] | None = None,
+    make_pilot: PilotFactory | None = None,
+    stop: Callable[[Simulator, Observation], bool] | None = None,
 ) -> None:
     """Drive the simulated car for `duration_s` and record what its publishers send."""
     sim_p = params.sim
     obs = sim.reset()
     rng = np.random.default_rng(sim.policy_seed)
     controller = PurePursuit(sim.route, sim_p.vehicle, sim_p.controller, rng)
+    pilot = ExpertPilot(controller) if make_pilot is None else make_pilot(sim, controller)
     driver = DavisDriver(sim_p.davis)
     end_ns = round(duration_s * NS)
     seq = {name: int(rng.integers(0, 5000)) for name in ("scan", "events", "info", "ack", "odom")}
@@ -221,6 +282,8 @@ def _record(
         queue = _Queue(bag, stats)
         car = _Car(params, flavour, bag, queue, seq)
         car.add_topics()
+        if pilot.provenance is not None:
+            car.add_provenance_topics(pilot.provenance)
         start_ns = car.start_ns
         ctl = sim_p.controller
         odom = np.array([obs.x, obs.y, obs.yaw])
@@ -231,19 +294,32 @@ def _record(
             t = k * dt
             brake_s = obs.speed / sim_p.vehicle.max_decel_m_s2 + 0.2
             drive = ctl.idle_start_s <= t < duration_s - ctl.idle_end_s - brake_s
-            steering, speed = controller.command(sim.vehicle.state, drive)
-            servo_value = car.command(start_ns + round(t * NS), steering, speed)
+            tick = pilot.tick(round(t * NS), sim.vehicle.state, drive)
+            servo_value = car.command(
+                start_ns + round(t * NS), tick.label, tick.speed, tick.executed
+            )
+            if pilot.provenance is not None:
+                car.executed(start_ns + round(t * NS), tick, k)
+            stats.ticks += 1
+            stats.expert_ticks += tick.expert
 
-            obs = sim.step(steering, speed)
+            obs = sim.step(tick.executed, tick.speed)
+            pilot.observe(obs)
             stats.renders += obs.renders
             stats.driving_s += dt if obs.speed > 0.05 else 0.0
             car.odometry(start_ns + obs.time_ns, odom, obs.speed, servo_value, dt, rng)
             car.scans(obs.scans, sim.lidar.n_beams)
+            stats.scans += len(obs.scans)
             stats.events += len(obs.events)
             car.events(*driver.feed(obs.events))
 
             k += 1
             if on_second is not None and k % per_second == 0:
                 on_second()
+            if stop is not None and stop(sim, obs):
+                stats.end, stats.end_s = "stopped", obs.time_ns / NS
+                queue.flush(start_ns + obs.time_ns)  # `rosbag record` stopped at the contact
+                return
             queue.flush(start_ns + obs.time_ns - round(REORDER_HORIZON_S * NS))
+        stats.end_s = end_ns / NS
         queue.flush(start_ns + end_ns)  # what arrives later is after `rosbag record` stopped
