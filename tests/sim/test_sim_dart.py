@@ -60,7 +60,7 @@ def test_ornstein_uhlenbeck_has_the_stated_sigma_and_correlation_time() -> None:
 
 
 def test_labels_are_intended_and_the_car_executes_label_plus_noise(dart_bag) -> None:
-    path, msgs = dart_bag
+    _, msgs = dart_bag
     topics = small_params().topics
     label = np.array([m.drive.steering_angle for _, m in msgs[topics.ackermann]])
     executed = np.array([m.drive.steering_angle for _, m in msgs[topics.executed]])
