@@ -24,6 +24,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--duration", type=float, metavar="S", help="drive S simulated seconds, not laps"
     )
     parser.add_argument(
+        "--record",
+        metavar="BAG",
+        help="DAgger: write the drive as the car's bag, labelled with the expert's command at "
+        "the car's state (one start: --track/--seed, default dagger.layouts[0]; --duration "
+        "default dagger.duration_s); ends at a collision",
+    )
+    parser.add_argument(
+        "--beta",
+        type=float,
+        default=0.0,
+        help="with --record: probability that the expert drives (per dagger.mixing draw)",
+    )
+    parser.add_argument(
         "--out",
         metavar="DIR",
         help="write NAME.json and the plots here (default: metrics/drive, plots/drive)",
@@ -41,6 +54,8 @@ def run(args: argparse.Namespace) -> int:
     from steerfuse.errors import SteerfuseError
 
     params = load_params(args.params)
+    if args.record is not None:
+        return _record(args, params)
     starts = None
     if args.track is not None or args.seed is not None:
         starts = (DriveStart(args.track or params.drive.starts[0].track, args.seed or 0),)
@@ -74,5 +89,33 @@ def run(args: argparse.Namespace) -> int:
     print(
         f"completion {a['completion_rate']}, progress {a['progress_mean']}, collisions "
         f"{a['collisions']}, deadline misses {a['deadline_miss_share']}"
+    )
+    return 0
+
+
+def _record(args: argparse.Namespace, params) -> int:
+    """`--record BAG`: one DAgger recording drive (closedloop/record.py)."""
+    from pathlib import Path
+
+    from steerfuse.closedloop.record import record_drive
+    from steerfuse.errors import SteerfuseError
+
+    if args.expert:
+        raise SteerfuseError("--record drives a model (--model); the expert alone: simulate")
+    if args.laps is not None:
+        raise SteerfuseError("--record drives for a time (--duration), not --laps")
+    out = Path(args.root) / args.record
+    if out.exists():
+        raise SteerfuseError("output exists", file=str(out))
+    first = params.dagger.layouts[0]
+    track = args.track or first.track
+    seed = args.seed if args.seed is not None else (first.seed if args.track is None else 0)
+    duration = params.dagger.duration_s if args.duration is None else args.duration
+    stats = record_drive(
+        params, args.model, out, track=track, seed=seed, duration_s=duration, beta=args.beta
+    )
+    print(
+        f"{out}: {stats.end_s:.2f} s on {track} (seed {seed}), end {stats.end}, expert drove "
+        f"{stats.expert_ticks}/{stats.ticks} ticks, {stats.scans} scans, {stats.wall_s:.1f} s wall"
     )
     return 0

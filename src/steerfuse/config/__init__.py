@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from steerfuse.config.common import Calibration, Camera, Extrinsics, Sequence, Topics
+from steerfuse.config.dagger import DaggerParams
 from steerfuse.config.drive import DriveParams
 from steerfuse.config.extract import ExtractParams
 from steerfuse.config.loader import from_mapping
@@ -57,6 +58,7 @@ class Params:
     study: StudyParams = field(default_factory=StudyParams)
     report: ReportParams = field(default_factory=ReportParams)
     drive: DriveParams = field(default_factory=DriveParams)
+    dagger: DaggerParams = field(default_factory=DaggerParams)
 
 
 def load_params(
@@ -80,6 +82,7 @@ __all__ = [
     "DEFAULT_PARAMS",
     "Calibration",
     "Camera",
+    "DaggerParams",
     "DriveParams",
     "ExportParams",
     "ExtractParams",

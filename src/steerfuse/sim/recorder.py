@@ -52,7 +52,10 @@ class RecordStats:
     end_s: float | None = None  # sim time the recording ended at
     ticks: int = 0
     expert_ticks: int = 0  # ticks on which the expert's own command was executed
+    expert_by_tick: list[bool] = field(default_factory=list)
     scans: int = 0
+    # per tick, the car's true state the pilot saw: (t_ns since reset, x, y, yaw, speed, steering)
+    states: list[tuple[int, float, float, float, float, float]] = field(default_factory=list)
 
     @property
     def events_per_s(self) -> float:
@@ -113,10 +116,10 @@ def record(
     with Simulator(params, seed, track) as sim:
         _record(params, sim, out, duration_s, flavour, storage, stats, on_second, pilot, stop)
     stats.wall_s = time.perf_counter() - wall0
-    if stats.scans < 2:
+    if stats.end == "stopped" and stats.scans < 2:
         raise SteerfuseError(
-            f"a recording of zero length: it ended at {stats.end_s:.3f} s ({stats.end}) before "
-            "its second scan, so it holds no scan pair",
+            f"a recording of zero length: it was stopped at {stats.end_s:.3f} s, before its "
+            "second scan, so it holds no scan pair",
             file=str(out),
         )
     return stats
@@ -294,7 +297,9 @@ def _record(
             t = k * dt
             brake_s = obs.speed / sim_p.vehicle.max_decel_m_s2 + 0.2
             drive = ctl.idle_start_s <= t < duration_s - ctl.idle_end_s - brake_s
-            tick = pilot.tick(round(t * NS), sim.vehicle.state, drive)
+            state = sim.vehicle.state
+            stats.states.append((round(t * NS), *map(float, state.as_array())))
+            tick = pilot.tick(round(t * NS), state, drive)
             servo_value = car.command(
                 start_ns + round(t * NS), tick.label, tick.speed, tick.executed
             )
@@ -302,6 +307,7 @@ def _record(
                 car.executed(start_ns + round(t * NS), tick, k)
             stats.ticks += 1
             stats.expert_ticks += tick.expert
+            stats.expert_by_tick.append(tick.expert)
 
             obs = sim.step(tick.executed, tick.speed)
             pilot.observe(obs)
