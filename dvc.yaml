@@ -6,7 +6,7 @@ stages:
     do:
       cmd: >-
         steerfuse simulate --out ${paths.bags}/${item.name}.bag --seed ${item.seed}
-        --duration ${item.duration_s} --track ${item.track} --force
+        --duration ${item.duration_s} --track ${item.track} --sequence ${item.name} --force
       deps:
         # source: python -m steerfuse.devtools.dvc_deps --write
         - src/steerfuse/__init__.py
@@ -23,6 +23,7 @@ stages:
         - sim
         - calibration
         - topics
+        - sequences  # an entry's `dart` (its seed, duration and track are in the cmd)
       outs:
         - ${paths.bags}/${item.name}.bag
 

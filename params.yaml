@@ -15,6 +15,10 @@ topics:
   ackermann: /vesc/high_level/ackermann_cmd_mux/input/nav_1
   servo: /vesc/sensors/servo_position_command
   odom: /vesc/odom
+  # written only by DART / DAgger recordings (how each tick was driven; extraction ignores them)
+  recording: /steerfuse/recording       # std_msgs/String, latched: JSON of the noise / the drive
+  executed: /steerfuse/executed_cmd     # AckermannDriveStamped per tick: what the car steered
+  injected: /steerfuse/steering_noise   # std_msgs/Float64 per tick: DART's injected noise (rad)
 
 calibration:
   camera:        # nominal DAVIS346 intrinsics (used where a bag has no CameraInfo)
@@ -33,6 +37,9 @@ calibration:
     offset: 0.495
 
 # --- sim / sequences: simulator section
+# An entry may add `dart: {sigma_deg: 2.0, tau_s: 0.3, seed: 0}`: DART noise (Gaussian,
+# Ornstein-Uhlenbeck of correlation time tau_s) on the executed steering; the label stays the
+# expert's intended command (docs/guides/dagger.md).
 sequences:           # the default dataset: one simulated bag per entry (seed -> identical bytes)
   - {name: seq01_oval, split: train, seed: 101, duration_s: 8.0, track: oval}
   - {name: seq02_lshape, split: train, seed: 102, duration_s: 8.0, track: lshape}
@@ -410,3 +417,21 @@ drive:
     length_m: 0.58
     width_m: 0.31
     rear_overhang_m: 0.125
+
+# --- dagger: learning with the expert in the loop (steerfuse/config/dagger.py,
+# pipelines/dagger, docs/guides/dagger.md)
+dagger:
+  rounds: 1                   # DAgger rounds after round 0 (behaviour cloning)
+  beta: {start: 0.5, decay: 0.5}  # P(expert drives) in round k = start * decay^(k-1); or a list
+  mixing: segment             # segment: one beta draw per segment_s | tick: one per control tick
+  segment_s: 1.0              # (per tick, the servo's rate limit blends the two commands)
+  layouts:                    # training layouts driven each round (never drive.starts)
+    - {track: oval, seed: 101}
+    - {track: lshape, seed: 102}
+    - {track: random, seed: 103}
+    - {track: chicane, seed: 104}
+    - {track: random, seed: 105}
+  duration_s: 8.0             # each recording drive, idle start/end included; ends at a contact
+  variant: lidar              # the Table I row that learns
+  seed: 0                     # its training seed
+  out_dir: pipelines/dagger/rounds  # bc/ (round 0) and rounds/roundK/: bags, dataset, model, metrics

@@ -42,6 +42,10 @@ COMMANDS: dict[str, tuple[str, str] | dict[str, tuple[str, str]]] = {
         "drive",
         "closed loop: an exported model (or the expert) steers the simulated car; metrics, plots",
     ),
+    "dagger": (
+        "dagger",
+        "DAgger rounds: drive the model with the expert labelling, retrain on the aggregate",
+    ),
     "node": ("node", "the ROS 1 node on the car: steer from the live scan and event topics"),
     "movie": (
         "movie",
