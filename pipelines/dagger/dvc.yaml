@@ -43,6 +43,10 @@ stages:
       - export
       - topics
       - calibration
+      - pipelines/dagger/params.yaml:
+          - paths
+          - dagger
+          - tracking
     outs:
       - ${dagger.out_dir}/bc
 
@@ -88,6 +92,10 @@ stages:
       - node.watchdog_timeout_s
       - node.deadline_s
       - runtime
+      - pipelines/dagger/params.yaml:
+          - paths
+          - dagger
+          - tracking
     outs:
       - ${dagger.out_dir}/rounds
     metrics:

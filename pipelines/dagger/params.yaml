@@ -9,8 +9,12 @@
 extends: ../../params.yaml
 
 paths:
+  bags: data/bags                     # the main pipeline's recordings (read by DVC here too)
   metrics: pipelines/dagger/metrics   # dagger.json: every round's closed-loop completion
   plots: pipelines/dagger/plots
+
+dagger:
+  out_dir: pipelines/dagger/rounds    # bc/ and rounds/roundK/ (restated for DVC's templating)
 
 tracking:
   experiment: dagger

@@ -33,7 +33,7 @@ class BetaDecay:
 @dataclass(frozen=True)
 class DaggerParams:
     rounds: int = 1
-    beta: tuple[float, ...] | BetaDecay = BetaDecay()
+    beta: BetaDecay | tuple[float, ...] = BetaDecay()  # (this order: the clearer error)
     mixing: Literal["segment", "tick"] = "segment"
     segment_s: float = 1.0
     layouts: tuple[DriveStart, ...] = (
