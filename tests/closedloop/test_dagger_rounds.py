@@ -129,16 +129,26 @@ def test_a_round_records_aggregates_trains_exports_and_drives(project: Path, cap
     arts = [a.path for a in client.list_artifacts(runs[0].info.run_id)]
     assert "lidar.onnx" in arts
 
-    # a complete round is kept; a round whose model is of another row is refused up front
+    # a complete round is kept, not redone
+    before = (project / "dagger/rounds/round1/round.json").read_bytes()
     assert main(["dagger", "--round", "1", "--params", "params.yaml", "--root", str(project)]) == 0
-    capsys.readouterr()
-    other = yaml.safe_load((project / "params.yaml").read_text())
-    other["dagger"] = {**other["dagger"], "variant": "ours", "rounds": 2, "beta": [0.5, 0.5]}
-    (project / "other.yaml").write_text(yaml.safe_dump(other))
-    code = main(["dagger", "--round", "2", "--params", "other.yaml", "--root", str(project)])
-    err = capsys.readouterr().err
-    assert code == 2 and "round 1 is not complete" not in err and "not 'ours'" in err
-    assert not (project / "dagger/rounds/round2").exists()
+    assert (project / "dagger/rounds/round1/round.json").read_bytes() == before
+
+
+def test_a_model_of_another_row_is_refused_before_any_work(project: Path, tmp_path, capsys):
+    root = tmp_path / "p"
+    shutil.copytree(project, root, ignore=shutil.ignore_patterns("dagger", "metrics", "*.db"))
+    _bc_round(root)
+    exports = root / "dagger" / "bc" / "exports"
+    (exports / "lidar.onnx").rename(exports / "ours.onnx")  # a LiDAR-only model named ours
+    mapping = yaml.safe_load((root / "params.yaml").read_text())
+    mapping["dagger"]["variant"] = "ours"
+    (root / "params.yaml").write_text(yaml.safe_dump(mapping))
+    code = main(["dagger", "--round", "1", "--params", "params.yaml", "--root", str(root)])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and "of row 'lidar' (its ONNX metadata), not 'ours'" in err
+    assert "ours.onnx" in err and len(err.splitlines()) == 1
+    assert not (root / "dagger" / "rounds").exists()
 
 
 def test_a_missing_model_is_refused_before_any_work(project: Path, tmp_path: Path, capsys):
