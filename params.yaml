@@ -434,4 +434,4 @@ dagger:
   duration_s: 8.0             # each recording drive, idle start/end included; ends at a contact
   variant: lidar              # the Table I row that learns
   seed: 0                     # its training seed
-  out_dir: pipelines/dagger/rounds  # bc/ (round 0) and rounds/roundK/: bags, dataset, model, metrics
+  out_dir: pipelines/dagger/out  # bc/ (round 0) and rounds/roundK/: bags, dataset, model, metrics

@@ -14,7 +14,7 @@ paths:
   plots: pipelines/dagger/plots
 
 dagger:
-  out_dir: pipelines/dagger/rounds    # bc/ and rounds/roundK/ (restated for DVC's templating)
+  out_dir: pipelines/dagger/out    # bc/ and rounds/roundK/ (restated for DVC's templating)
 
 tracking:
   experiment: dagger

@@ -46,7 +46,7 @@ class DaggerParams:
     duration_s: float = 8.0
     variant: str = "lidar"
     seed: int = 0
-    out_dir: str = "pipelines/dagger/rounds"
+    out_dir: str = "pipelines/dagger/out"
 
     def __post_init__(self) -> None:
         if isinstance(self.rounds, bool) or not isinstance(self.rounds, int) or self.rounds < 1:
