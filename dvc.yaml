@@ -23,6 +23,7 @@ stages:
         - sim
         - calibration
         - topics
+        - sequences  # an entry's `dart` (its seed, duration and track are in the cmd)
       outs:
         - ${paths.bags}/${item.name}.bag
 
