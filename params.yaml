@@ -290,7 +290,12 @@ node:
   max_speed_m_s: 3.0                # a speed topic's value is clipped to [0, this]
   max_steering_deg: 24.0            # steering clipped to +-this
   frame_id: base_link
-  watchdog_timeout_s: 0.1           # no scan or no events for longer: stop (speed 0, steering 0)
+  watchdog_timeout_s: 0.1           # no scan or no events (or no command) for longer: stop (speed 0)
+  max_inference_s: 0.05             # one inference running longer than this: stop
+  stop_steering: centre             # a stop's steering: centre (0) or hold (the last one sent)
+  camera_silence: stop              # events silent: stop, or lidar_only (if the model ignores events)
+  max_events_per_message: 500000    # a bigger event message is subsampled to this (counted)
+  max_nan_share: 0.5                # a scan with a larger share of NaN ranges is dropped (counted)
   deadline_s: 0.025                 # scan arrival -> command publication (40 Hz scan period)
   window_timeout_s: 0.05            # a pair closes when an event past its end arrives, or after this
   latest_only: true                 # behind (inference slower than scans): newest pair only
@@ -298,6 +303,11 @@ node:
   diagnostics_topic: /steerfuse/diagnostics  # diagnostic_msgs/DiagnosticArray
   diagnostics_hz: 1.0
   startup_timeout_s: 10.0           # no scan or no events within this after start: fail
+  bench_duration_s: 120.0           # steerfuse bench node: recording length (a soak: 1800)
+  bench_segment_s: 20.0             # ...simulated once, tiled to that length (stamps shifted)
+  bench_rates: [1.0, 2.0, 5.0]      # ...rosbag play rates, one fresh roscore + node each
+  bench_rss_sample_s: 1.0           # ...node resident memory sampled from /proc this often
+  bench_slope_from_s: 60.0          # ...memory slope fitted from here to the end
 # --- movie: `steerfuse movie` and the evaluate stage's clip per row (steerfuse/config/movie.py)
 movie:
   fps: 40.0                   # video frames per second: 40 = real time (one frame per scan pair)

@@ -58,6 +58,10 @@ COMMANDS: dict[str, tuple[str, str] | dict[str, tuple[str, str]]] = {
             "batch-1 onnxruntime FPS, latency, end to end, against the target",
         ),
         "train": ("bench_train", "training-step and evaluation cost per Table I row, projected"),
+        "node": (
+            "bench_node",
+            "the ROS node soaked by rosbag play at several rates: memory, latency, drops",
+        ),
     },
 }
 

@@ -20,6 +20,7 @@ from steerfuse.bags.events import EventDecodeError, Events, decode_event_array
 from steerfuse.bags.types import typestore
 from steerfuse.errors import SteerfuseError
 from steerfuse.runtime.metadata import Preprocessing
+from steerfuse.runtime.runner import SteeringRunner
 
 # ROS 1 names (as in a connection header) -> steerfuse's type names
 EVENT_TYPES = {
@@ -27,6 +28,25 @@ EVENT_TYPES = {
     "event_camera_msgs/EventPacket": T.EVENT_PACKET,
 }
 SCAN_TYPE = "sensor_msgs/LaserScan"
+
+
+class SensorMismatch(SteerfuseError):
+    """The live sensor is not the one the model was trained with (fatal: wrong car wiring)."""
+
+
+class StampOrderError(SteerfuseError):
+    """A scan stamped at or before the previous one (a node counts and drops it)."""
+
+
+def model_reads_events(runner: SteeringRunner, seed: int = 0) -> bool:
+    """Whether the network's output depends on its events input (a LiDAR-only row's does
+    not), tried on zero and random event tensors with one random depth input."""
+    rng = np.random.default_rng(seed)
+    pre = runner.preprocessing
+    depth = rng.standard_normal((1, *pre.depth_shape)).astype(np.float32)
+    a = runner.infer(depth, np.zeros((1, *pre.events_shape), np.float32))
+    b = runner.infer(depth, rng.standard_normal((1, *pre.events_shape)).astype(np.float32) * 3)
+    return not np.array_equal(a, b)
 
 
 @dataclass(frozen=True)
@@ -70,7 +90,7 @@ class LiveDecoder:
             ) from None
         stamp = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
         if self._last_stamp is not None and stamp <= self._last_stamp:
-            raise SteerfuseError(
+            raise StampOrderError(
                 f"scan stamps go backwards or repeat ({self._last_stamp / 1e9:.6f}s, then "
                 f"{stamp / 1e9:.6f}s)",
                 topic=topic,
@@ -122,7 +142,7 @@ class LiveDecoder:
         }
         for key, value in live.items():
             if not _close(value, s[key]):
-                raise SteerfuseError(
+                raise SensorMismatch(
                     f"the live scan has {key} {value}, but the model {self.model} was trained "
                     f"with {s[key]}: wrong LiDAR, topic or model",
                     topic=topic,
@@ -142,7 +162,7 @@ class LiveDecoder:
         else:
             return
         if size != want:
-            raise SteerfuseError(
+            raise SensorMismatch(
                 f"the live camera is {size[0]}x{size[1]}, but the model {self.model} was "
                 f"trained on {want[0]}x{want[1]}: wrong camera, topic or model",
                 topic=topic,

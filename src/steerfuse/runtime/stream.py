@@ -59,33 +59,75 @@ class Command:
         return min(max(self.steering_deg, -limit_deg), limit_deg)
 
 
+class LogHistogram:
+    """Milliseconds in log-spaced bins (0.5 % wide, 1 us .. 100 s): percentiles to 0.5 % in
+    fixed memory, so a node that runs for hours does not grow with every command."""
+
+    RATIO = 1.005
+    LOW_MS = 1e-3
+
+    def __init__(self) -> None:
+        self._log_ratio = math.log(self.RATIO)
+        bins = math.ceil(math.log(1e5 / self.LOW_MS) / self._log_ratio) + 2
+        self.counts = np.zeros(bins, np.int64)
+        self.n = 0
+        self.max = -math.inf
+
+    def add(self, ms: float) -> None:
+        k = 0 if ms <= self.LOW_MS else int(math.log(ms / self.LOW_MS) / self._log_ratio) + 1
+        self.counts[min(k, len(self.counts) - 1)] += 1
+        self.n += 1
+        self.max = max(self.max, ms)
+
+    def percentile(self, q: float) -> float | None:
+        """The q-th percentile (the geometric middle of its bin; q=100: the exact maximum)."""
+        if not self.n:
+            return None
+        if q >= 100:
+            return self.max
+        rank = min(math.ceil(q / 100 * self.n), self.n)
+        k = int(np.searchsorted(np.cumsum(self.counts), max(rank, 1)))
+        if k == 0:
+            return self.LOW_MS
+        return min(self.LOW_MS * self.RATIO ** (k - 0.5), self.max)
+
+    def share_over(self, ms: float) -> float | None:
+        """The share of values above `ms` (to one bin)."""
+        if not self.n:
+            return None
+        k = 0 if ms <= self.LOW_MS else int(math.log(ms / self.LOW_MS) / self._log_ratio) + 1
+        return float(self.counts[k + 1 :].sum()) / self.n
+
+
 @dataclass
 class LatencyStats:
-    """Scan arrival -> command publication, in milliseconds, against a deadline."""
+    """Scan arrival -> command publication, in milliseconds, against a deadline (fixed memory)."""
 
     deadline_ms: float
-    latency_ms: list[float] = field(default_factory=list)
-    compute_ms: list[float] = field(default_factory=list)
+    latency: LogHistogram = field(default_factory=LogHistogram)
+    compute: LogHistogram = field(default_factory=LogHistogram)
     misses: int = 0
 
     def add(self, latency_ms: float, compute_ms: float) -> None:
-        self.latency_ms.append(latency_ms)
-        self.compute_ms.append(compute_ms)
+        self.latency.add(latency_ms)
+        self.compute.add(compute_ms)
         self.misses += latency_ms > self.deadline_ms
 
     def summary(self) -> dict[str, float | int | None]:
-        def pct(values: list[float], q: float) -> float | None:
-            return round(float(np.percentile(values, q)), 4) if values else None
+        def r(value: float | None) -> float | None:
+            return None if value is None else round(value, 4)
 
+        lat, comp = self.latency, self.compute
         return {
-            "published": len(self.latency_ms),
-            "latency_ms_p50": pct(self.latency_ms, 50),
-            "latency_ms_p99": pct(self.latency_ms, 99),
-            "latency_ms_max": pct(self.latency_ms, 100),
-            "compute_ms_p50": pct(self.compute_ms, 50),
-            "compute_ms_p99": pct(self.compute_ms, 99),
+            "published": lat.n,
+            "latency_ms_p50": r(lat.percentile(50)),
+            "latency_ms_p99": r(lat.percentile(99)),
+            "latency_ms_max": r(lat.percentile(100)),
+            "compute_ms_p50": r(comp.percentile(50)),
+            "compute_ms_p99": r(comp.percentile(99)),
             "deadline_ms": self.deadline_ms,
             "deadline_misses": self.misses,
+            "latency_share_over_deadline": r(self.misses / lat.n) if lat.n else None,
         }
 
 
