@@ -300,6 +300,7 @@ node:
   window_timeout_s: 0.05            # a pair closes when an event past its end arrives, or after this
   latest_only: true                 # behind (inference slower than scans): newest pair only
   poll_hz: 200.0                    # watchdog / window-timeout checks per second
+  switch_interval_s: 0.001          # Python thread switch interval: callbacks, watchdog wait <= this
   diagnostics_topic: /steerfuse/diagnostics  # diagnostic_msgs/DiagnosticArray
   diagnostics_hz: 1.0
   startup_timeout_s: 10.0           # no scan or no events within this after start: fail

@@ -106,6 +106,7 @@ def main() -> int:
         scan_layout["beams"] = args.beams
     width, height = int(pre.resolution["sensor_width"]), int(pre.resolution["sensor_height"])
 
+    sys.setswitchinterval(0.001)  # the receive thread gets the interpreter within 1 ms
     rospy.init_node("steerfuse_driver", disable_signals=True)
     raw_events = _raw_event_array_class(genpy)
     scan_pub = rospy.Publisher(args.scan_topic, LaserScan, queue_size=50)

@@ -36,6 +36,9 @@ class NodeParams:
     # behind (inference slower than the scans): answer only the newest closed pair
     latest_only: bool = True
     poll_hz: float = 200.0  # watchdog and window-timeout checks per second
+    # Python's thread switch interval in the node: a callback or the watchdog waits at most
+    # this long for the worker to hand over the interpreter (Python's default is 5 ms)
+    switch_interval_s: float = 0.001
     diagnostics_topic: str = "/steerfuse/diagnostics"  # diagnostic_msgs/DiagnosticArray
     diagnostics_hz: float = 1.0
     startup_timeout_s: float = 10.0  # wait this long for the first scan and events, else fail
@@ -59,7 +62,13 @@ class NodeParams:
             raise ValueError("speed_m_s must be within 0..max_speed_m_s")
         if self.max_steering_deg <= 0:
             raise ValueError("max_steering_deg must be positive")
-        for name in ("watchdog_timeout_s", "deadline_s", "poll_hz", "diagnostics_hz"):
+        for name in (
+            "watchdog_timeout_s",
+            "deadline_s",
+            "poll_hz",
+            "diagnostics_hz",
+            "switch_interval_s",
+        ):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be positive")
         if self.max_inference_s <= 0:

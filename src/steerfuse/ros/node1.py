@@ -28,6 +28,7 @@ import dataclasses
 import json
 import math
 import queue
+import sys
 import threading
 import time
 from collections import Counter
@@ -129,6 +130,7 @@ class Ros1Node:
         rospy.init_node(NODE_NAME, disable_signals=False)
         p = self.params = private_params(rospy, self.base_params)
         self._speed = p.speed_m_s
+        sys.setswitchinterval(p.switch_interval_s)
         if p.camera_silence == "lidar_only":
             self.need_events = model_reads_events(self.runner)
             if self.need_events:

@@ -174,6 +174,7 @@ def soak(
     from steerfuse.ros.ros1_env import import_rospy
 
     import_rospy()  # rosgraph's folder on sys.path
+    model, bag, work = model.resolve(), bag.resolve(), work.resolve()  # the processes' cwd: work
     work.mkdir(parents=True, exist_ok=True)
     data = yaml.safe_load(params_file.read_text()) or {}
     node = dict(data.get("node") or {})
