@@ -72,3 +72,36 @@ def figures_ms(values: list[float]) -> dict[str, float]:
         "p50_ms": round(float(np.median(a)), 1),
         "max_ms": round(float(a.max()), 1),
     }
+
+
+# Another node publishing std_msgs/String on a topic (argv: topic, Hz, seconds); it prints how
+# many it sent. A separate process: one rospy node cannot publish two types on one topic.
+WRONG_PUBLISHER = """
+import sys, time
+from steerfuse.ros.ros1_env import import_rospy
+rospy = import_rospy()
+from std_msgs.msg import String
+topic, hz, seconds = sys.argv[1], float(sys.argv[2]), float(sys.argv[3])
+rospy.init_node("wrong_type_publisher", disable_signals=True)
+pub = rospy.Publisher(topic, String, queue_size=100)
+end = time.monotonic() + 30
+while pub.get_num_connections() < 1 and time.monotonic() < end:
+    time.sleep(0.05)
+sent, end = 0, time.monotonic() + seconds
+while time.monotonic() < end:
+    pub.publish(String(data="not a scan"))
+    sent += 1
+    time.sleep(1.0 / hz)
+time.sleep(0.5)
+print("sent", sent, flush=True)
+"""
+
+
+def start_wrong_publisher(ros, topic: str, hz: float, seconds: float, name="wrong"):
+    return ros.start([sys.executable, "-c", WRONG_PUBLISHER, topic, str(hz), str(seconds)], name)
+
+
+def wrong_sent(proc) -> int:
+    proc.wait(60)
+    assert proc.returncode == 0, proc.log.read_text()
+    return int(proc.log.read_text().split("sent")[-1].split()[0])

@@ -5,7 +5,7 @@ Run as a process against the test's roscore:
 It publishes LaserScans (the model's beam layout, walls of a corridor) at `--scan-hz` and
 dvs_msgs/EventArray packets (the model's camera size) `--packets` times per scan period,
 following the plan: a list of phases {"seconds", "scans", "events", "scan_fault",
-"burst", "wrong_type"}. It subscribes to the node's commands and diagnostics and writes, on
+"burst"}. It subscribes to the node's commands and diagnostics and writes, on
 CLOCK_MONOTONIC (shared by every process of the machine): every publication, every command
 received, the last diagnostics. Event arrays are serialised with numpy (a 2-million-event
 burst in milliseconds), under dvs_msgs' own type name and md5 sum.
@@ -95,7 +95,6 @@ def main() -> int:
     import genpy
     from diagnostic_msgs.msg import DiagnosticArray
     from sensor_msgs.msg import LaserScan
-    from std_msgs.msg import String
 
     meta = dict(
         open_session(args.model, SessionConfig(threads=1)).get_modelmeta().custom_metadata_map
@@ -111,7 +110,6 @@ def main() -> int:
     raw_events = _raw_event_array_class(genpy)
     scan_pub = rospy.Publisher(args.scan_topic, LaserScan, queue_size=50)
     ev_pub = rospy.Publisher(args.events_topic, raw_events, queue_size=200)
-    wrong_pub = rospy.Publisher(args.scan_topic, String, queue_size=50)  # a wrong-type source
     commands: list[list[float]] = []
     diags: list[dict] = []
 
@@ -171,9 +169,6 @@ def main() -> int:
             k += 1
             if k % args.packets:
                 continue
-            if phase.get("wrong_type"):
-                wrong_pub.publish(String(data="not a scan"))
-                published.append([time.monotonic(), "wrong", i, 0, 0])
             if not phase.get("scans", True):
                 continue
             stamp = wall

@@ -3,7 +3,15 @@
 from __future__ import annotations
 
 import pytest
-from node_harness import EVENTS, SCAN, drive, node_params, start_node
+from node_harness import (
+    EVENTS,
+    SCAN,
+    drive,
+    node_params,
+    start_node,
+    start_wrong_publisher,
+    wrong_sent,
+)
 
 pytestmark = pytest.mark.slow  # real ROS processes and the shared trained workspace
 
@@ -49,8 +57,11 @@ def test_a_topic_silent_after_the_start_up_timeout_is_named(ros, workspace, tmp_
     assert f"no message on {EVENTS} within 1.5 s" in error
     node = start_node(ros, workspace.onnx, params, tmp_path / "s.json", name="node2")
     ros.wait_for("the node", lambda: ros.subscribed(SCAN, 1) and ros.subscribed(EVENTS, 1))
-    plan = [{"seconds": 3.0, "scans": False, "wrong_type": True}]
+    # events, and on the scan topic only std_msgs/String from another node
+    wrong = start_wrong_publisher(ros, SCAN, 40.0, 3.0)
+    plan = [{"seconds": 3.0, "scans": False}]
     drive(ros, workspace.onnx, plan, tmp_path, name="driver2", tail_s=0.1)
+    assert wrong_sent(wrong) > 10
     node.wait(60)
     error = _one_error(node)
     assert f"no message on {SCAN} (" in error and "messages of another type ignored" in error

@@ -37,13 +37,15 @@ class MisbehavingRunner(SteeringRunner):
         self.armed = False  # after the node's own start-up calls (model_reads_events)
 
     def infer(self, depth, events):
-        out = super().infer(depth, events)
         if not self.armed:
-            return out
+            return super().infer(depth, events)
         self.calls += 1
         k = self.calls
-        if self.slow_every and k % self.slow_every == 0:
+        slow = self.slow_every and k % self.slow_every == 0
+        if slow:  # from the start of this inference (the model's own time counts too)
             self.onsets["slow"].append(time.monotonic())
+        out = super().infer(depth, events)
+        if slow:
             time.sleep(self.slow_s)
         if self.nan_every and k % self.nan_every == self.nan_offset:
             self.onsets["nan"].append(time.monotonic())
