@@ -37,6 +37,22 @@ def start_wrapped_node(ros, model: Path, params: Path, tmp_path: Path, **opts):
     return ros.start(args, "node")
 
 
+def start_driver(ros, model: Path, plan: list[dict], tmp_path: Path, name="driver", **opts):
+    """Start the sensor driver on `plan` (it waits for the node's subscriptions)."""
+    plan_file = tmp_path / f"{name}_plan.json"
+    plan_file.write_text(json.dumps(plan))
+    args = [sys.executable, str(HERE / "sensor_driver.py"), "--model", str(model)]
+    args += ["--plan", str(plan_file), "--out", str(tmp_path / f"{name}.json")]
+    for k, v in opts.items():
+        args += [f"--{k.replace('_', '-')}", str(v)]
+    return ros.start(args, name)
+
+
+def publishers(ros, topic: str) -> int:
+    pubs, _subs, _srvs = ros.master().getSystemState()
+    return sum(len(nodes) for t, nodes in pubs if t == topic)
+
+
 def drive(ros, model: Path, plan: list[dict], tmp_path: Path, name="driver", timeout=180, **opts):
     """Run the sensor driver through `plan`; its result (see sensor_driver.py)."""
     plan_file = tmp_path / f"{name}_plan.json"

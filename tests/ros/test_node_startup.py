@@ -8,6 +8,8 @@ from node_harness import (
     SCAN,
     drive,
     node_params,
+    publishers,
+    start_driver,
     start_node,
     start_wrong_publisher,
     wrong_sent,
@@ -41,30 +43,36 @@ def test_a_parameter_out_of_range_is_refused(ros, workspace, tmp_path) -> None:
     node.wait(60)
     error = _one_error(node)
     assert "speed_m_s must be within 0..max_speed_m_s" in error and "ROS parameters" in error
-    node = start_node(ros, workspace.onnx, params, tmp_path / "s.json", "_stop_steering:=left")
+    # another name: the first one's ~speed_m_s stays on the parameter server
+    args = ("_stop_steering:=left", "__name:=steerfuse_other")
+    node = start_node(ros, workspace.onnx, params, tmp_path / "s.json", *args, name="node2")
     node.wait(60)
     assert "stop_steering must be centre or hold" in _one_error(node)
 
 
 def test_a_topic_silent_after_the_start_up_timeout_is_named(ros, workspace, tmp_path) -> None:
     params = node_params(workspace, tmp_path, startup_timeout_s=1.5)
+    # the sensors first (a process slow to start on a loaded machine), then the node
+    # scans only
+    driver = start_driver(ros, workspace.onnx, [{"seconds": 4.0, "events": False}], tmp_path)
+    ros.wait_for("the driver", lambda: publishers(ros, EVENTS) >= 1)
     node = start_node(ros, workspace.onnx, params, tmp_path / "s.json")
-    ros.wait_for("the node", lambda: ros.subscribed(SCAN) and ros.subscribed(EVENTS))
-    # scans only, and a publisher of the wrong type on the scan topic
-    drive(ros, workspace.onnx, [{"seconds": 3.0, "events": False}], tmp_path, tail_s=0.1)
     node.wait(60)
     error = _one_error(node)
     assert f"no message on {EVENTS} within 1.5 s" in error
-    node = start_node(ros, workspace.onnx, params, tmp_path / "s.json", name="node2")
-    ros.wait_for("the node", lambda: ros.subscribed(SCAN, 1) and ros.subscribed(EVENTS, 1))
+    ros.procs.remove(node)  # its failure was the point: not one for `wait_for` to report
+    assert driver.wait(60) == 0, driver.log.read_text()
     # events, and on the scan topic only std_msgs/String from another node
-    wrong = start_wrong_publisher(ros, SCAN, 40.0, 3.0)
-    plan = [{"seconds": 3.0, "scans": False}]
-    drive(ros, workspace.onnx, plan, tmp_path, name="driver2", tail_s=0.1)
-    assert wrong_sent(wrong) > 10
+    plan = [{"seconds": 4.0, "scans": False}]
+    driver = start_driver(ros, workspace.onnx, plan, tmp_path, name="driver2")
+    wrong = start_wrong_publisher(ros, SCAN, 40.0, 6.0)
+    ros.wait_for("the publishers", lambda: publishers(ros, EVENTS) and publishers(ros, SCAN) >= 2)
+    node = start_node(ros, workspace.onnx, params, tmp_path / "s.json", name="node2")
     node.wait(60)
     error = _one_error(node)
     assert f"no message on {SCAN} (" in error and "messages of another type ignored" in error
+    assert wrong_sent(wrong) > 10
+    assert driver.wait(60) == 0, driver.log.read_text()
 
 
 def test_a_lidar_with_another_beam_layout_is_refused(ros, workspace, tmp_path) -> None:
