@@ -108,10 +108,10 @@ def test_slow_and_nonfinite_inference_stop_the_car_on_time(ros, workspace, tmp_p
         workspace.onnx,
         params,
         tmp_path,
-        slow_every=8,
+        slow_every=4,
         slow_s=SLOW_S,
-        nan_every=8,
-        nan_offset=4,
+        nan_every=4,
+        nan_offset=2,
     )
     _wait_subscribed(ros)
     result = drive(ros, workspace.onnx, [{"seconds": 40.0}], tmp_path, timeout=240)
