@@ -31,6 +31,9 @@ TIMEOUT_S = 0.1
 # Half speed: on the 2-core CI machine (or a loaded laptop) inference may take longer than the
 # 25 ms scan period, and a backlog would test the machine, not the node. Latency at 1x is
 # measured separately (exports/README.md). Scan gaps stay 50 ms, under the watchdog's 100 ms.
+# The node must keep up at this rate to answer every pair: since its watchdog runs on its own
+# thread, a node that has fallen behind (seen: 75 ms per pair on a 2-core machine at load
+# average 20) no longer publishes its backlog once the sensors have fallen silent.
 RATE = "0.5"
 
 
@@ -39,6 +42,9 @@ def _node_params(workspace, tmp_path: Path, **node) -> Path:
     # every pair answered, to compare each with `steerfuse run` (the default, latest_only,
     # skips pairs superseded while the node is behind: a loaded test machine)
     data["node"] = {"command_topic": CMD, "watchdog_timeout_s": TIMEOUT_S, "latest_only": False}
+    # the bound on one inference (test_node_watchdog.py tests it) far above this machine's time:
+    # these tests compare every answered pair with `steerfuse run`
+    data["node"]["max_inference_s"] = 1.0
     data["node"].update(node)
     path = tmp_path / "node_params.yaml"
     path.write_text(yaml.safe_dump(data))

@@ -77,7 +77,7 @@ def test_watchdog_refuses_non_positive_bounds(bad: float) -> None:
 
 def test_log_histogram_percentiles_match_numpy_to_a_bin() -> None:
     rng = np.random.default_rng(3)
-    values = np.concatenate([rng.lognormal(1.5, 0.8, 5000), [0.0005, 250.0]])
+    values = np.concatenate([rng.lognormal(1.5, 0.8, 3 * LogHistogram.EXACT), [0.0005, 250.0]])
     h = LogHistogram()
     for v in values:
         h.add(float(v))
@@ -86,6 +86,10 @@ def test_log_histogram_percentiles_match_numpy_to_a_bin() -> None:
     assert h.percentile(100) == values.max()
     assert h.share_over(25.0) == pytest.approx(np.mean(values > 25.0), abs=2e-3)
     assert LogHistogram().percentile(50) is None
+    few = LogHistogram()
+    for v in values[:100]:
+        few.add(float(v))
+    assert few.percentile(37) == np.percentile(values[:100], 37)  # exact while all are kept
 
 
 def test_latency_stats_count_misses_exactly_in_fixed_memory() -> None:

@@ -142,7 +142,7 @@ def run(args: argparse.Namespace) -> int:
     head = (
         f"{'rate':>5} {'MB/10min':>9} {'RSS MB':>7} {'p50 ms':>7} {'p99 ms':>7} "
         f"{'max ms':>7} {'>dl':>6} {'pairs':>7} {'answered':>8} {'skipped':>7} "
-        f"{'other':>6} {'unacc':>5} {'lost':>5} {'inbox':>5}"
+        f"{'other':>6} {'unacc':>5} {'shed':>6} {'lost':>5} {'inbox':>5}"
     )
     print(head)
     for r in runs:
@@ -155,7 +155,8 @@ def run(args: argparse.Namespace) -> int:
             f"{r['rate']:>5g} {'-' if slope is None else f'{slope:.2f}':>9} "
             f"{r['rss_mb']['last'] or 0:>7.1f} {lat['p50'] or 0:>7.2f} {lat['p99'] or 0:>7.2f} "
             f"{lat['max'] or 0:>7.2f} {100 * (share or 0):>5.1f}% {r['pairs']:>7} "
-            f"{r['answered']:>8} {d['latest_only_skipped']:>7} {other:>6} {r['unaccounted']:>5} "
+            f"{r['answered']:>8} {d['latest_only_skipped']:>7} {other:>6} "
+            f"{r['unaccounted'] + r['unaccounted_scans']:>5} {r['scans_shed']:>6} "
             f"{r['scans_lost_in_transport']:>5} {r['inbox_max']:>5}"
         )
     if runtime:

@@ -116,6 +116,8 @@ class Ros1Node:
         self.suppressed = 0  # steering made while the watchdog held the car stopped
         self.inbox_max = 0  # the most messages the worker found queued at once
         self.scans_received = 0  # of the scan type (wrong-type messages are faults)
+        self.scans_shed = 0  # latest_only and behind: scans not fed (see _shed)
+        self.events_shed = 0
         self.events_type: str | None = None
         self.need_events = True
         self._faults_said = 0  # the fault total at the last diagnostics message
@@ -139,6 +141,11 @@ class Ros1Node:
                     "input: camera silence stops the car",
                     self.runner.path,
                 )
+        self.watchdog = Watchdog(
+            timeout_s=p.watchdog_timeout_s,
+            max_inference_s=p.max_inference_s,
+            need_events=self.need_events,
+        )
         self.core = SteeringCore(
             self.runner,
             horizon_s=p.window_timeout_s,
@@ -146,11 +153,7 @@ class Ros1Node:
             watchdog_timeout_s=None,  # the node's own watchdog thread stops the car
             deadline_s=p.deadline_s,
             latest_only=p.latest_only,
-        )
-        self.watchdog = Watchdog(
-            timeout_s=p.watchdog_timeout_s,
-            max_inference_s=p.max_inference_s,
-            need_events=self.need_events,
+            watch=self.watchdog,
         )
         self._ackermann = ackermann_drive_stamped()
         self._pub = rospy.Publisher(p.command_topic, self._ackermann, queue_size=10)
@@ -249,6 +252,8 @@ class Ros1Node:
             except queue.Empty:
                 pass
             self.inbox_max = max(self.inbox_max, len(batch))
+            if self.params.latest_only:
+                batch = self._shed(batch)
             with self._lock:
                 if self._fatal is not None or self.core is None:
                     return
@@ -259,16 +264,29 @@ class Ros1Node:
                 except SteerfuseError as exc:
                     self._fail(exc)
 
+    def _shed(self, batch: list[tuple[str, int, Any]]) -> list[tuple[str, int, Any]]:
+        """Behind by more than a pair: only the last two scans and what came with and after
+        the first of them are fed (latest_only answers only the newest pair anyway); the
+        scans and event messages left out are counted. Keeps the worker's work per batch
+        bounded, so a rate it cannot follow does not grow a queue."""
+        scans = [i for i, item in enumerate(batch) if item[0] == "scan"]
+        if len(scans) <= 2:
+            return batch
+        cut = scans[-2]
+        self.scans_shed += len(scans) - 2
+        self.events_shed += sum(item[0] == "events" for item in batch[:cut])
+        return batch[cut:]
+
     def _infer(self) -> list[Command]:
-        """The core's poll (which runs inference), timed by the watchdog; commands that took
-        longer than `max_inference_s` are dropped (the watchdog stopped the car meanwhile)."""
-        assert self.core is not None and self.watchdog is not None
-        self.watchdog.inference_started(time.monotonic_ns())
+        """The core's poll (which runs inference, each prediction timed by the watchdog);
+        commands that took longer than `max_inference_s` are dropped (the watchdog stopped
+        the car meanwhile)."""
+        assert self.core is not None
         commands = self.core.poll(time.monotonic_ns())
-        in_time = self.watchdog.inference_finished(time.monotonic_ns())
-        if commands and not in_time:
-            self.faults["slow_inferences"] += len(commands)
-            return []
+        late = [c for c in commands if not c.in_time]
+        if late:
+            self.faults["slow_inferences"] += len(late)
+            commands = [c for c in commands if c.in_time]
         return commands
 
     def _steer(self, commands: list[Command]) -> None:
@@ -348,6 +366,8 @@ class Ros1Node:
         out.update(answered=self.steered, stops=self.stops, suppressed=self.suppressed)
         out["inbox_max"] = self.inbox_max
         out["scans_received"] = self.scans_received
+        out["scans_shed"] = self.scans_shed
+        out["events_shed"] = self.events_shed
         out.update({f"fault_{k}": self.faults[k] for k in FAULTS})
         if self.watchdog is not None:
             out.update({f"stalls_{k}": v for k, v in sorted(self.watchdog.stalls.items())})

@@ -256,6 +256,8 @@ def soak(
         "scans_received": s["scans_received"],
         "scans_lost_in_transport": scans_in_bag - s["scans_received"],
         "scans_dropped_as_faults": scan_faults,
+        "scans_shed": s["scans_shed"],
+        "unaccounted_scans": s["scans_received"] - s["scans"] - s["scans_shed"] - scan_faults,
         "pairs": pairs,
         "answered": s["answered"],
         "dropped": dropped,

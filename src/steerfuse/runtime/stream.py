@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Literal, Protocol
 
 import numpy as np
 
@@ -48,6 +48,7 @@ class Command:
     model_ms: float = 0.0  # onnxruntime alone
     reason: str = ""  # why a stop, e.g. "no scan for 0.12 s"
     first: bool = False  # first stop of a stall (say it once)
+    in_time: bool = True  # the inference kept within the watch's bound (see SteeringCore)
 
     @property
     def steering_rad(self) -> float:
@@ -61,30 +62,41 @@ class Command:
 
 class LogHistogram:
     """Milliseconds in log-spaced bins (0.5 % wide, 1 us .. 100 s): percentiles to 0.5 % in
-    fixed memory, so a node that runs for hours does not grow with every command."""
+    fixed memory, so a node that runs for hours does not grow with every command. The first
+    `EXACT` values are also kept as they are: until then percentiles are numpy's, exactly."""
 
     RATIO = 1.005
     LOW_MS = 1e-3
+    EXACT = 4096
 
     def __init__(self) -> None:
         self._log_ratio = math.log(self.RATIO)
         bins = math.ceil(math.log(1e5 / self.LOW_MS) / self._log_ratio) + 2
         self.counts = np.zeros(bins, np.int64)
+        self._exact = np.zeros(self.EXACT, np.float64)
         self.n = 0
         self.max = -math.inf
 
-    def add(self, ms: float) -> None:
+    def _bin(self, ms: float) -> int:
         k = 0 if ms <= self.LOW_MS else int(math.log(ms / self.LOW_MS) / self._log_ratio) + 1
-        self.counts[min(k, len(self.counts) - 1)] += 1
+        return min(k, len(self.counts) - 1)
+
+    def add(self, ms: float) -> None:
+        if self.n < self.EXACT:
+            self._exact[self.n] = ms
+        self.counts[self._bin(ms)] += 1
         self.n += 1
         self.max = max(self.max, ms)
 
     def percentile(self, q: float) -> float | None:
-        """The q-th percentile (the geometric middle of its bin; q=100: the exact maximum)."""
+        """The q-th percentile (numpy's while every value is kept, then the geometric middle
+        of its bin; q=100: the exact maximum)."""
         if not self.n:
             return None
         if q >= 100:
             return self.max
+        if self.n <= self.EXACT:
+            return float(np.percentile(self._exact[: self.n], q))
         rank = min(math.ceil(q / 100 * self.n), self.n)
         k = int(np.searchsorted(np.cumsum(self.counts), max(rank, 1)))
         if k == 0:
@@ -95,8 +107,7 @@ class LogHistogram:
         """The share of values above `ms` (to one bin)."""
         if not self.n:
             return None
-        k = 0 if ms <= self.LOW_MS else int(math.log(ms / self.LOW_MS) / self._log_ratio) + 1
-        return float(self.counts[k + 1 :].sum()) / self.n
+        return float(self.counts[self._bin(ms) + 1 :].sum()) / self.n
 
 
 @dataclass
@@ -131,6 +142,16 @@ class LatencyStats:
         }
 
 
+class InferenceWatch(Protocol):
+    """Told when each prediction starts and ends (a watchdog on another thread)."""
+
+    def inference_started(self, now_ns: int) -> None: ...
+
+    def inference_finished(self, now_ns: int) -> bool:
+        """Whether it kept within the bound."""
+        ...
+
+
 @dataclass
 class _Scan:
     stamp_ns: int
@@ -144,7 +165,9 @@ class SteeringCore:
 
     `pairer`: the pairing (default: a live one that learns the scans as they come); a replay
     gives one that knows the bag's scans and which pairs to answer: scans that belong to
-    none are counted but not preprocessed, and `poll` then takes the bag clock. `latest_only`: when a poll
+    none are counted but not preprocessed, and `poll` then takes the bag clock. `watch`: told
+    when each prediction starts and ends (monotonic ns); a command it judged late has
+    `in_time` False. `latest_only`: when a poll
     finds several pairs closed (the caller fell behind), predict only the newest (a car wants
     the current command, not a queue of stale ones); the others are counted in `skipped`. `watchdog_timeout_s` None
     turns the watchdog off (a replay, whose clock is the bag's).
@@ -160,12 +183,14 @@ class SteeringCore:
         deadline_s: float = 0.025,
         latest_only: bool = False,
         pairer: ScanPairer | None = None,
+        watch: InferenceWatch | None = None,
     ) -> None:
         if horizon_s < 0:
             raise ValueError("horizon_s must not be negative")
         if watchdog_timeout_s is not None and watchdog_timeout_s <= 0:
             raise ValueError("watchdog_timeout_s must be positive")
         self.runner = runner
+        self.watch = watch
         self.horizon_ns = round(horizon_s * 1e9)
         self.close_on_events = close_on_events
         self.timeout_ns = None if watchdog_timeout_s is None else round(watchdog_timeout_s * 1e9)
@@ -234,11 +259,14 @@ class SteeringCore:
     # -- output -----------------------------------------------------------------------------
     def _predict(self, pair: Pair) -> Command:
         s0, s1 = pair.first, pair.second
+        if self.watch is not None:
+            self.watch.inference_started(time.monotonic_ns())
         a = time.perf_counter()
         d, e = self.runner.model_inputs(s0.depth, s1.depth, pair.frame)
         b = time.perf_counter()
         deg = float(self.runner.infer(d, e)[0])
         c = time.perf_counter()
+        in_time = True if self.watch is None else self.watch.inference_finished(time.monotonic_ns())
         return Command(
             "steer",
             deg,
@@ -248,6 +276,7 @@ class SteeringCore:
             events=pair.n_events,
             compute_ms=s1.depth_ms + (c - a) * 1e3,
             model_ms=(c - b) * 1e3,
+            in_time=in_time,
         )
 
     def _close_pairs(self, now_ns: int | None) -> list[Command]:
