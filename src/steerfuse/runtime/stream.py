@@ -25,7 +25,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Literal, Protocol
 
 import numpy as np
 
@@ -49,6 +49,7 @@ class Command:
     model_ms: float = 0.0  # onnxruntime alone
     reason: str = ""  # why a stop, e.g. "no scan for 0.12 s"
     first: bool = False  # first stop of a stall (say it once)
+    in_time: bool = True  # the inference kept within the watch's bound (see SteeringCore)
 
     @property
     def steering_rad(self) -> float:
@@ -60,34 +61,96 @@ class Command:
         return min(max(self.steering_deg, -limit_deg), limit_deg)
 
 
+class LogHistogram:
+    """Milliseconds in log-spaced bins (0.5 % wide, 1 us .. 100 s): percentiles to 0.5 % in
+    fixed memory, so a node that runs for hours does not grow with every command. The first
+    `EXACT` values are also kept as they are: until then percentiles are numpy's, exactly."""
+
+    RATIO = 1.005
+    LOW_MS = 1e-3
+    EXACT = 4096
+
+    def __init__(self) -> None:
+        self._log_ratio = math.log(self.RATIO)
+        bins = math.ceil(math.log(1e5 / self.LOW_MS) / self._log_ratio) + 2
+        self.counts = np.zeros(bins, np.int64)
+        self._exact = np.zeros(self.EXACT, np.float64)
+        self.n = 0
+        self.max = -math.inf
+
+    def _bin(self, ms: float) -> int:
+        k = 0 if ms <= self.LOW_MS else int(math.log(ms / self.LOW_MS) / self._log_ratio) + 1
+        return min(k, len(self.counts) - 1)
+
+    def add(self, ms: float) -> None:
+        if self.n < self.EXACT:
+            self._exact[self.n] = ms
+        self.counts[self._bin(ms)] += 1
+        self.n += 1
+        self.max = max(self.max, ms)
+
+    def percentile(self, q: float) -> float | None:
+        """The q-th percentile (numpy's while every value is kept, then the geometric middle
+        of its bin; q=100: the exact maximum)."""
+        if not self.n:
+            return None
+        if q >= 100:
+            return self.max
+        if self.n <= self.EXACT:
+            return float(np.percentile(self._exact[: self.n], q))
+        rank = min(math.ceil(q / 100 * self.n), self.n)
+        k = int(np.searchsorted(np.cumsum(self.counts), max(rank, 1)))
+        if k == 0:
+            return self.LOW_MS
+        return min(self.LOW_MS * self.RATIO ** (k - 0.5), self.max)
+
+    def share_over(self, ms: float) -> float | None:
+        """The share of values above `ms` (to one bin)."""
+        if not self.n:
+            return None
+        return float(self.counts[self._bin(ms) + 1 :].sum()) / self.n
+
+
 @dataclass
 class LatencyStats:
-    """Scan arrival -> command publication, in milliseconds, against a deadline."""
+    """Scan arrival -> command publication, in milliseconds, against a deadline (fixed memory)."""
 
     deadline_ms: float
-    latency_ms: list[float] = field(default_factory=list)
-    compute_ms: list[float] = field(default_factory=list)
+    latency: LogHistogram = field(default_factory=LogHistogram)
+    compute: LogHistogram = field(default_factory=LogHistogram)
     misses: int = 0
 
     def add(self, latency_ms: float, compute_ms: float) -> None:
-        self.latency_ms.append(latency_ms)
-        self.compute_ms.append(compute_ms)
+        self.latency.add(latency_ms)
+        self.compute.add(compute_ms)
         self.misses += latency_ms > self.deadline_ms
 
     def summary(self) -> dict[str, float | int | None]:
-        def pct(values: list[float], q: float) -> float | None:
-            return round(float(np.percentile(values, q)), 4) if values else None
+        def r(value: float | None) -> float | None:
+            return None if value is None else round(value, 4)
 
+        lat, comp = self.latency, self.compute
         return {
-            "published": len(self.latency_ms),
-            "latency_ms_p50": pct(self.latency_ms, 50),
-            "latency_ms_p99": pct(self.latency_ms, 99),
-            "latency_ms_max": pct(self.latency_ms, 100),
-            "compute_ms_p50": pct(self.compute_ms, 50),
-            "compute_ms_p99": pct(self.compute_ms, 99),
+            "published": lat.n,
+            "latency_ms_p50": r(lat.percentile(50)),
+            "latency_ms_p99": r(lat.percentile(99)),
+            "latency_ms_max": r(lat.percentile(100)),
+            "compute_ms_p50": r(comp.percentile(50)),
+            "compute_ms_p99": r(comp.percentile(99)),
             "deadline_ms": self.deadline_ms,
             "deadline_misses": self.misses,
+            "latency_share_over_deadline": r(self.misses / lat.n) if lat.n else None,
         }
+
+
+class InferenceWatch(Protocol):
+    """Told when each prediction starts and ends (a watchdog on another thread)."""
+
+    def inference_started(self, now_ns: int) -> None: ...
+
+    def inference_finished(self, now_ns: int) -> bool:
+        """Whether it kept within the bound."""
+        ...
 
 
 @dataclass
@@ -103,7 +166,9 @@ class SteeringCore:
 
     `pairer`: the pairing (default: a live one that learns the scans as they come); a replay
     gives one that knows the bag's scans and which pairs to answer: scans that belong to
-    none are counted but not preprocessed, and `poll` then takes the bag clock. `latest_only`: when a poll
+    none are counted but not preprocessed, and `poll` then takes the bag clock. `watch`: told
+    when each prediction starts and ends (monotonic ns); a command it judged late has
+    `in_time` False. `latest_only`: when a poll
     finds several pairs closed (the caller fell behind), predict only the newest (a car wants
     the current command, not a queue of stale ones); the others are counted in `skipped`. `watchdog_timeout_s` None
     turns the watchdog off (a replay, whose clock is the bag's).
@@ -119,12 +184,14 @@ class SteeringCore:
         deadline_s: float = 0.025,
         latest_only: bool = False,
         pairer: ScanPairer | None = None,
+        watch: InferenceWatch | None = None,
     ) -> None:
         if horizon_s < 0:
             raise ValueError("horizon_s must not be negative")
         if watchdog_timeout_s is not None and watchdog_timeout_s <= 0:
             raise ValueError("watchdog_timeout_s must be positive")
         self.runner = runner
+        self.watch = watch
         self.horizon_ns = round(horizon_s * 1e9)
         self.close_on_events = close_on_events
         self.timeout_ns = None if watchdog_timeout_s is None else round(watchdog_timeout_s * 1e9)
@@ -196,11 +263,14 @@ class SteeringCore:
     # -- output -----------------------------------------------------------------------------
     def _predict(self, pair: Pair) -> Command:
         s0, s1 = pair.first, pair.second
+        if self.watch is not None:
+            self.watch.inference_started(time.monotonic_ns())
         a = time.perf_counter()
         d, e = self.runner.model_inputs(s0.depth, s1.depth, pair.frame)
         b = time.perf_counter()
         deg = float(self.runner.infer(d, e)[0])
         c = time.perf_counter()
+        in_time = True if self.watch is None else self.watch.inference_finished(time.monotonic_ns())
         cmd = Command(
             "steer",
             deg,
@@ -210,6 +280,7 @@ class SteeringCore:
             events=pair.n_events,
             compute_ms=s1.depth_ms + (c - a) * 1e3,
             model_ms=(c - b) * 1e3,
+            in_time=in_time,
         )
         if self.on_predict is not None:
             self.on_predict(pair, cmd)
