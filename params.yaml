@@ -224,6 +224,8 @@ model:
   fusion_dropout: 0.0         # after the fusion block
   decoder_dropout: 0.0        # between the decoder's linear layers
   latent_rank: 16             # r of the paper's block (ours)
+  renet_normalised_products: true  # RENet's a0*b0, a4*b4 of RMS-normalised factors (no
+                              # parameters); false = the paper's raw degree-6 product
   # Every BatchNorm's epsilon. torchvision's 1e-5 lets a channel whose running variance is
   # near zero after a few dozen steps multiply eval-mode inputs by up to ~300 (the trunks'
   # depthwise-conv BNs held variances of 1e-5..3e-4 in a diverged checkpoint). Measured on
@@ -348,7 +350,9 @@ train:
     strategy: auto            # e.g. ddp for several devices
     precision: 32-true
     num_workers: 0            # DataLoader workers per process
-    threads: 0                # torch intra-op threads (0 = torch's default)
+    threads: 2                # torch intra-op threads, fixed (>= 1): the float rounding of
+                              # oneDNN's reductions, so the trained weights, follow the count
+    interop_threads: 1        # torch inter-op threads (>= 1)
     flush_denormal: true      # CPU: subnormal floats as zero (slow, and meaningless here)
   rows:                       # per-row exceptions: NAME: {lr, weight_decay, gradient_clip_val,
                               # epochs, why}; listed in Table I's notes
@@ -376,6 +380,9 @@ train:
         outputs reached 1e9 / 1e4 deg after 40 steps; at 1e-4 test RMSE 4.7 deg
   progress: auto              # auto | bar | lines (one line per epoch; auto = bar on a TTY)
   deterministic: warn         # on | warn | off
+  channels_last: true         # NHWC weights and inputs while training (oneDNN's fast layout)
+  init_ulp_perturbation: 0    # debug: initial parameters moved N floats up (np.nextafter);
+                              # the size of a rounding difference between two CPUs
 
 report:                       # Table I's error bars (steerfuse/reports/stats.py)
   reference: ours             # each row's test-RMSE difference to this row ...

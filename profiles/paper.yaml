@@ -47,7 +47,7 @@ train:
     devices: 1
     strategy: auto
     num_workers: 8
-    threads: 0
+    threads: 8                # torch intra-op threads per process (fixed: repeatable rounding)
   progress: lines
 
 tracking:

@@ -21,6 +21,10 @@ COMMANDS: dict[str, tuple[str, str] | dict[str, tuple[str, str]]] = {
     "train": ("train", "train one Table I row or study run (resumes interrupted training)"),
     "evaluate": ("evaluate", "validation/test metrics and test predictions of a trained row"),
     "robustness": ("robustness", "a trained row on the test bags under calibration error, dropout"),
+    "perturb": (
+        "perturb",
+        "rows over seeds x machine-like perturbations (threads, 1-ulp init): is a recipe stable?",
+    ),
     "report": ("report", "Table I or a study's report (markdown, CSV, PNG) beside the paper"),
     "params": ("params", "print the resolved parameters (a profile applied) as YAML"),
     "extract": ("extract", "bags -> the paired dataset (depth maps, event frames, steering)"),

@@ -55,6 +55,12 @@ def run(args: argparse.Namespace) -> int:
             f"{r['variant']:9s} step {r['step_s_min']:.3f} s (median {r['step_s_median']:.3f}, "
             f"first {r['first_step_s']:.1f})  eval {r['eval_ms_per_pair']:.1f} ms/pair{tail}"
         )
+    print("steps/s by memory layout (min-step rate; timed interleaved, same load):")
+    print(f"{'row':9s} {'contiguous':>10s} {'channels_last':>13s} {'ratio':>6s}")
+    for r in res["rows"]:
+        before = 1 / r["layouts"]["contiguous"]["step_s_min"]
+        after = 1 / r["layouts"]["channels_last"]["step_s_min"]
+        print(f"{r['variant']:9s} {before:10.2f} {after:13.2f} {after / before:6.2f}x")
     if res["projected_train_and_evaluate_s"] is not None:
         print(
             f"all rows: {res['projected_train_and_evaluate_s'] / 60:.1f} min of training and "

@@ -41,6 +41,9 @@ class ModelParams:
     fusion_dropout: float = 0.75
     decoder_dropout: float = 0.5
     latent_rank: int = 16
+    # RENet's block multiplies RMS-normalised factors (a0*b0, a4*b4), parameter-free; false =
+    # the paper's raw products, a degree-6 polynomial of the features (unstable in eval mode)
+    renet_normalised_products: bool = True
     bn_eps: float = 1e-5
     fpn_sensor_dropout: float = 0.0
     lidar_weights: str | None = None

@@ -2,8 +2,17 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 from typing import Literal
+
+
+def _require_finite(**values: float | None) -> None:
+    """ValueError naming the first setting that is NaN or infinite (YAML's .nan / .inf)."""
+    for name, value in values.items():
+        if value is not None and not math.isfinite(value):
+            raise ValueError(f"{name} must be a finite number, got {value}")
+
 
 # The Table I rows, in the paper's order: the default of `variants`. Plain strings (reading
 # params.yaml never imports torch); `steerfuse train` checks names against steerfuse.models.
@@ -33,8 +42,11 @@ class OptimiserParams:
     eta_min: float = 0.0
 
     def __post_init__(self) -> None:
+        _require_finite(lr=self.lr, weight_decay=self.weight_decay, eta_min=self.eta_min)
         if self.lr <= 0:
             raise ValueError("lr must be positive")
+        if self.weight_decay < 0 or self.eta_min < 0:
+            raise ValueError("weight_decay and eta_min must not be negative")
         if self.t0_epochs < 1 or self.t_mult < 1:
             raise ValueError("t0_epochs and t_mult must be at least 1")
 
@@ -74,16 +86,24 @@ class ComputeParams:
     strategy: str = "auto"
     precision: str = "32-true"
     num_workers: int = 0
-    # torch intra-op threads per process; 0 leaves torch's default (all cores)
-    threads: int = 0
+    # torch intra-op threads per process: a fixed number, since oneDNN's reductions split
+    # the work by thread count and the float rounding (so the trained weights) follows it
+    threads: int = 2
+    # torch inter-op threads (independent ops run side by side; set once per process)
+    interop_threads: int = 1
     # CPU: treat subnormal floats as zero (they are slow to compute with, and meaningless here)
     flush_denormal: bool = True
 
     def __post_init__(self) -> None:
         if self.devices < 1 or self.nodes < 1:
             raise ValueError("devices and nodes must be at least 1")
-        if self.num_workers < 0 or self.threads < 0:
-            raise ValueError("num_workers and threads must not be negative")
+        if self.num_workers < 0:
+            raise ValueError(f"num_workers must not be negative, got {self.num_workers}")
+        if self.threads < 1 or self.interop_threads < 1:
+            raise ValueError(
+                f"threads and interop_threads must be at least 1, got {self.threads} and "
+                f"{self.interop_threads}"
+            )
 
 
 @dataclass(frozen=True)
@@ -101,6 +121,9 @@ class RowSettings:
     why: str = ""
 
     def __post_init__(self) -> None:
+        _require_finite(
+            lr=self.lr, weight_decay=self.weight_decay, gradient_clip_val=self.gradient_clip_val
+        )
         if self.epochs is not None and self.epochs < 1:
             raise ValueError("epochs must be at least 1")
         if self.lr is not None and self.lr <= 0:
@@ -155,8 +178,20 @@ class TrainParams:
     # bar: a live progress bar; lines: one line per epoch (for DVC/CI logs); auto: bar on a TTY
     progress: Literal["auto", "bar", "lines"] = "auto"
     deterministic: Literal["on", "warn", "off"] = "warn"
+    # channels_last (NHWC) weights and inputs while training: oneDNN's fast convolution
+    # layout on CPU; the checkpoint loads into either layout
+    channels_last: bool = True
+    # debug: every initial parameter moved this many floats up (np.nextafter towards +inf)
+    # before training, the size of a rounding difference between two CPUs; 0 = off
+    init_ulp_perturbation: int = 0
 
     def __post_init__(self) -> None:
+        _require_finite(
+            kl_weight=self.kl_weight,
+            flip_p=self.flip_p,
+            gradient_clip_val=self.gradient_clip_val,
+            bn_momentum=self.bn_momentum,
+        )
         if self.epochs < 1:
             raise ValueError("epochs must be at least 1")
         if self.batch_size < 1 or self.eval_batch_size < 1:
@@ -182,6 +217,10 @@ class TrainParams:
             raise ValueError(f"rows: {unknown[0]!r} is not a row (known: {', '.join(TABLE1_ROWS)})")
         if len(set(self.variants)) != len(self.variants):
             raise ValueError("variants must not repeat")
+        if not 0 <= self.init_ulp_perturbation <= 1000:
+            raise ValueError(
+                f"init_ulp_perturbation must be in [0, 1000] ulps, got {self.init_ulp_perturbation}"
+            )
 
     def for_row(self, variant: str) -> TrainParams:
         """This recipe with `rows[variant]`'s exceptions applied (unchanged without any)."""

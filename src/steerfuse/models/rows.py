@@ -98,6 +98,7 @@ def _build(
             FEATURE_CHANNELS,
             latent_rank=params.latent_rank,
             pooled=params.fusion_on == "pooled",
+            normalised_products=params.renet_normalised_products,
         ),
         sensor_dropout=params.fpn_sensor_dropout if row == "fpn" else 0.0,
     )

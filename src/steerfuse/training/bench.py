@@ -21,14 +21,19 @@ import torch
 from steerfuse.config import Params
 from steerfuse.training.losses import steering_loss
 
+LAYOUTS = {"contiguous": torch.contiguous_format, "channels_last": torch.channels_last}
+
 
 @dataclass(frozen=True)
 class RowTiming:
     variant: str
     first_step_s: float  # includes one-off kernel selection and allocation
-    step_s_min: float
+    step_s_min: float  # in the layout the parameters train in (train.channels_last)
     step_s_median: float
     eval_ms_per_pair: float
+    # per layout ("contiguous", "channels_last"): min and median step seconds, timed
+    # interleaved (one step of each in turn), so both see the same load
+    layouts: dict[str, dict[str, float]]
 
 
 def input_size(params: Params) -> tuple[int, int]:
@@ -46,6 +51,8 @@ def time_row(
     steps: int = 5,
     event_channels: int = 3,
 ) -> RowTiming:
+    """`steps` timed training steps in each memory layout, one of each in turn (the order
+    alternating between rounds) after one untimed warm-up step per layout."""
     from steerfuse.models import build_network
     from steerfuse.training.module import make_optimiser
 
@@ -58,15 +65,33 @@ def time_row(
     target = torch.randn(b) * 5
     optimiser = make_optimiser(network.parameters(), cfg.optimiser)
     network.train()
-    times = []
-    for _ in range(max(steps, 2) + 1):
+
+    def step(layout: str) -> float:
+        fmt = LAYOUTS[layout]
+        network.to(memory_format=fmt)
+        d, e = depth.contiguous(memory_format=fmt), events.contiguous(memory_format=fmt)
         start = time.perf_counter()
-        out = network(depth, events)
+        out = network(d, e)
         terms = steering_loss(out.prediction, target, out.f_D, out.f_E, out.f_S, cfg.kl_weight)
         optimiser.zero_grad()
         terms.total.backward()
         optimiser.step()
-        times.append(time.perf_counter() - start)
+        return time.perf_counter() - start
+
+    trained_in = "channels_last" if cfg.channels_last else "contiguous"
+    order = [trained_in, *(k for k in LAYOUTS if k != trained_in)]
+    first = step(trained_in)
+    for layout in order[1:]:
+        step(layout)  # warm-up of the other layout
+    times: dict[str, list[float]] = {k: [] for k in LAYOUTS}
+    for i in range(max(steps, 1)):
+        for layout in order if i % 2 == 0 else order[::-1]:
+            times[layout].append(step(layout))
+    layouts = {
+        k: {"step_s_min": round(min(v), 4), "step_s_median": round(statistics.median(v), 4)}
+        for k, v in times.items()
+    }
+    network.to(memory_format=LAYOUTS[trained_in])
     network.eval()
     n = cfg.eval_batch_size
     d_eval = torch.randn(n, 2, height, width)
@@ -76,13 +101,13 @@ def time_row(
         start = time.perf_counter()
         network(d_eval, e_eval)
         per_pair = (time.perf_counter() - start) / n
-    steady = times[1:]
     return RowTiming(
         variant=variant,
-        first_step_s=round(times[0], 3),
-        step_s_min=round(min(steady), 4),
-        step_s_median=round(statistics.median(steady), 4),
+        first_step_s=round(first, 3),
+        step_s_min=layouts[trained_in]["step_s_min"],
+        step_s_median=layouts[trained_in]["step_s_median"],
         eval_ms_per_pair=round(per_pair * 1000, 3),
+        layouts=layouts,
     )
 
 

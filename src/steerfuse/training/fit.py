@@ -38,6 +38,7 @@ from steerfuse.training.state import (
     fingerprint,
     model_dir,
 )
+from steerfuse.training.ulp import nudge_parameters
 
 _DETERMINISTIC = {"on": True, "warn": "warn", "off": False}
 
@@ -292,6 +293,8 @@ def train_variant(
         )
 
     module = SteeringModule.create(variant, params.model, cfg, stats, depth_channels=depth_shape[0])
+    if cfg.init_ulp_perturbation:  # debug: a rounding difference's worth (a resume reloads)
+        nudge_parameters(module, cfg.init_ulp_perturbation)
     datamodule = PairsDataModule(data.path, cfg, stats)
     history = EpochHistory()
     bar, shown = progress_callbacks(cfg.progress, name, history)

@@ -93,6 +93,18 @@ class SteeringModule(pl.LightningModule):
     def forward(self, depth: Tensor, events: Tensor) -> Tensor:
         return self._network_output(depth, events).prediction
 
+    def _layout(self, x: Tensor) -> Tensor:
+        """Inputs in the layout the weights train in (channels_last: NHWC for oneDNN)."""
+        if self.train_params.channels_last and x.dim() == 4:
+            return x.contiguous(memory_format=torch.channels_last)
+        return x
+
+    def on_fit_start(self) -> None:
+        # the weights only: a checkpoint's tensors load into a network of either layout, so
+        # evaluation and export (fresh networks) keep the default layout
+        if self.train_params.channels_last:
+            self.network.to(memory_format=torch.channels_last)
+
     # --- training -------------------------------------------------------------------------
     def on_train_epoch_start(self) -> None:
         # flips depend on (seed, epoch, rank) only, so a resumed run flips the same samples
@@ -105,7 +117,7 @@ class SteeringModule(pl.LightningModule):
             depth, events, target = random_flip(
                 depth, events, target, self.train_params.flip_p, self._flip_generator
             )
-        out = self._network_output(depth, events)
+        out = self._network_output(self._layout(depth), self._layout(events))
         terms = steering_loss(
             out.prediction, target, out.f_D, out.f_E, out.f_S, self.train_params.kl_weight
         )

@@ -38,18 +38,26 @@ FUSION_BLOCKS: Mapping[str, type[nn.Module]] = MappingProxyType(
 
 
 def build_block(
-    name: str, channels: int, *, latent_rank: int = 16, pooled: bool = True
+    name: str,
+    channels: int,
+    *,
+    latent_rank: int = 16,
+    pooled: bool = True,
+    normalised_products: bool = True,
 ) -> nn.Module:
     """The block `name` for `channels`-wide features (KeyError for an unknown name).
 
     `pooled`: the block sees 1x1 maps (`model.fusion_on: pooled`); SAFusion sizes its
-    3x3 convs' init for that.
+    3x3 convs' init for that. `normalised_products`: RENet's products of RMS-normalised
+    factors (`model.renet_normalised_products`; False = the paper's raw products).
     """
     cls = FUSION_BLOCKS[name]
     if cls is LowRankGatedFusion:
         return cls(channels, rank=latent_rank)
     if cls is SAFusionFusion:
         return cls(channels, pooled=pooled)
+    if cls is BDFFusion:
+        return cls(channels, normalised_products=normalised_products)
     return cls(channels)
 
 

@@ -4,12 +4,27 @@ With a = f_D and b = f_E: a shared multiplicative term, CBAM-style channel gates
 across streams, one spatial gate shared by both, per-stream 3x3 conv-BN-ReLU, and a
 3x3 conv-BN-ReLU over [a*b, max(a, b)]. RENet's temporal multi-scale event aggregation
 sits before its encoder, outside this block and outside the paper's count.
+
+One deviation, parameter-free (the paper's count holds): the factors of the block's two
+products, a0*b0 and a4*b4, are RMS-normalised over the channels of each pixel first
+(`x / rms_c(x)`, sign and direction kept). As written the block is a polynomial of degree up
+to six in the encoder features, so a feature outlier in eval mode (running BatchNorm
+statistics) came out raised to that power: outputs of 1e4-1e9 deg at lr 3e-4 and 1e-3, and at
+1e-4 a recipe that flipped between a sound model and test predictions of 38 deg with nothing
+but the CPU's float rounding changed. With unit-RMS factors each product is bounded by its
+channel count whatever the features' scale, and the block is degree one in them.
 """
 
 from __future__ import annotations
 
 import torch
+import torch.nn.functional as F
 from torch import Tensor, nn
+
+
+def rms_normalised(x: Tensor) -> Tensor:
+    """x / rms over the channels (dim 1) of each pixel: unit RMS, sign kept; 0 stays 0."""
+    return F.normalize(x, dim=1) * x.shape[1] ** 0.5
 
 
 class ChannelGate(nn.Module):
@@ -50,8 +65,11 @@ def _conv_bn_relu(in_channels: int, out_channels: int) -> nn.Sequential:
 
 
 class BDFFusion(nn.Module):
-    def __init__(self, channels: int) -> None:
+    """`normalised_products=False`: the paper's raw products (the unstable original)."""
+
+    def __init__(self, channels: int, *, normalised_products: bool = True) -> None:
         super().__init__()
+        self.normalised_products = normalised_products
         self.in_d = nn.Conv2d(channels, channels, 1)
         self.in_e = nn.Conv2d(channels, channels, 1)
         self.gate_d = ChannelGate(channels)
@@ -61,13 +79,17 @@ class BDFFusion(nn.Module):
         self.out_e = _conv_bn_relu(channels, channels)
         self.merge = _conv_bn_relu(2 * channels, channels)
 
+    def _factor(self, x: Tensor) -> Tensor:
+        return rms_normalised(x) if self.normalised_products else x
+
     def forward(self, f_d: Tensor, f_e: Tensor) -> Tensor:
         a0, b0 = self.in_d(f_d), self.in_e(f_e)
-        m = a0 * b0
+        m = self._factor(a0) * self._factor(b0)  # bounded whatever the features' scale
         a1, b1 = a0 + m, b0 + m
         a2 = a1 + a1 * self.gate_e(b1)
         b2 = b1 + b1 * self.gate_d(a1)
         a3 = a2 + a2 * self.spatial(b2)
         b3 = b2 + b2 * self.spatial(a2)
         a4, b4 = self.out_d(a3), self.out_e(b3)
-        return self.merge(torch.cat([a4 * b4, torch.maximum(a4, b4)], dim=1))
+        product = self._factor(a4) * self._factor(b4)
+        return self.merge(torch.cat([product, torch.maximum(a4, b4)], dim=1))
