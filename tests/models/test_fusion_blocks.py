@@ -341,3 +341,36 @@ def test_safusion_trains_on_pooled_maps_from_centre_taps_with_the_dense_gradient
     with torch.no_grad(), centre_tap_inference():
         torch.testing.assert_close(block(f_d, f_e), dense, atol=1e-5, rtol=1e-4)
     assert len(dense_calls) == len(convs)
+
+
+def test_renet_rms_normalisation_against_a_loop():
+    from steerfuse.models.fusion.renet import rms_normalised
+
+    x = torch.randn(3, 5, 2, 2, dtype=torch.float64)
+    x[0, :, 0, 0] = 0.0  # an all-zero pixel (after a ReLU) stays zero
+    ref = torch.zeros_like(x)
+    for b in range(3):
+        for i in range(2):
+            for j in range(2):
+                v = x[b, :, i, j]
+                rms = math.sqrt(sum(float(c) ** 2 for c in v) / 5)
+                ref[b, :, i, j] = v / rms if rms > 0 else v
+    torch.testing.assert_close(rms_normalised(x), ref)
+
+
+@pytest.mark.parametrize("normalised", [True, False])
+def test_renet_products_scale_with_the_features(normalised):
+    """Eval mode, features 100x larger: the normalised block's output grows about linearly
+    (degree one), the paper's raw products at least quadratically (the unstable original)."""
+    torch.manual_seed(0)
+    block = build_block("renet", SMALL, normalised_products=normalised).eval()
+    assert count_parameters(block) == count_parameters(build_block("renet", SMALL))
+    f_d, f_e = torch.randn(4, SMALL, 1, 1), torch.randn(4, SMALL, 1, 1)
+    with torch.no_grad(), centre_tap_inference():
+        small = block(f_d, f_e).norm()
+        large = block(100 * f_d, 100 * f_e).norm()
+    growth = float(large / small)
+    if normalised:
+        assert growth < 2 * 100
+    else:
+        assert growth > 100**2

@@ -54,6 +54,14 @@ def test_damaged_checkpoint(mini, tmp_path: Path, capsys) -> None:
         ("train: {flip_p: 2}\n", "flip_p must be within [0, 1]"),
         ("train: {progres: bar}\n", "train.progres: unknown setting"),
         ("train: {compute: {devices: 0}}\n", "devices and nodes must be at least 1"),
+        ("train: {compute: {threads: 0}}\n", "threads and interop_threads must be at least 1"),
+        ("train: {compute: {interop_threads: -1}}\n", "must be at least 1, got 2 and -1"),
+        ("train: {optimiser: {lr: .nan}}\n", "lr must be a finite number, got nan"),
+        ("train: {kl_weight: .inf}\n", "kl_weight must be a finite number, got inf"),
+        ("train: {rows: {renet: {lr: .inf}}}\n", "lr must be a finite number, got inf"),
+        ("train: {init_ulp_perturbation: -1}\n", "init_ulp_perturbation must be in [0, 1000]"),
+        ("train: {channels_last: 1}\n", "train.channels_last: must be true or false"),
+        ("model: {renet_normalised_products: yes please}\n", "must be true or false"),
         ("extends: missing.yaml\n", "base file"),
         ("tracking: {experiment: ''}\n", "experiment must not be empty"),
     ],
@@ -73,3 +81,19 @@ def test_params_out_unwritable(tmp_path: Path, capsys) -> None:
         capsys,
         "cannot write",
     )
+
+
+@pytest.mark.parametrize(
+    ("args", "fragment"),
+    [
+        (["--perturbations", "threads0"], "perturbation 'threads0': expected base, threadsN"),
+        (["--perturbations", "ulp"], "perturbation 'ulp': expected base, threadsN or ulpN"),
+        (["--seeds", "1", "1"], "--seeds must be distinct and non-negative"),
+        (["--variants", "nope"], "unknown variant 'nope'"),
+    ],
+)
+def test_bad_perturbation_study(tmp_path: Path, capsys, args: list[str], fragment: str) -> None:
+    (tmp_path / "p.yaml").write_text("{}\n")
+    argv = ["perturb", *args, "--params", str(tmp_path / "p.yaml"), "--root", str(tmp_path)]
+    _fails(argv, capsys, fragment)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["p.yaml"]

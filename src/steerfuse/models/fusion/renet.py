@@ -5,14 +5,16 @@ across streams, one spatial gate shared by both, per-stream 3x3 conv-BN-ReLU, an
 3x3 conv-BN-ReLU over [a*b, max(a, b)]. RENet's temporal multi-scale event aggregation
 sits before its encoder, outside this block and outside the paper's count.
 
-One deviation, parameter-free (the paper's count holds): the factors of the block's two
-products, a0*b0 and a4*b4, are RMS-normalised over the channels of each pixel first
-(`x / rms_c(x)`, sign and direction kept). As written the block is a polynomial of degree up
-to six in the encoder features, so a feature outlier in eval mode (running BatchNorm
-statistics) came out raised to that power: outputs of 1e4-1e9 deg at lr 3e-4 and 1e-3, and at
-1e-4 a recipe that flipped between a sound model and test predictions of 38 deg with nothing
-but the CPU's float rounding changed. With unit-RMS factors each product is bounded by its
-channel count whatever the features' scale, and the block is degree one in them.
+One deviation, parameter-free (the paper's count holds): every product of the two streams
+multiplies RMS-normalised factors (`x / rms_c(x)` over the channels of each pixel, sign and
+direction kept): both factors of a0*b0 and a4*b4, and the gated cross-stream factor of the
+four gate terms (a gate returns its input times a sigmoid, so `a1 * CG_b(b1)` is a product of
+a1 and b1). As written the block is a polynomial of degree up to six in the encoder
+features, so a feature outlier in eval mode (running BatchNorm statistics) came out raised to
+that power: outputs of 1e4-1e9 deg at lr 3e-4 and 1e-3, and at 1e-4 a recipe that flipped
+between a sound model and test predictions of 38 deg with nothing but the CPU's float
+rounding changed. Normalised, the block is degree one in the features: features 100x larger
+give an output about 100x larger, not 1e8x (tests/models/test_fusion_blocks.py).
 """
 
 from __future__ import annotations
@@ -86,10 +88,12 @@ class BDFFusion(nn.Module):
         a0, b0 = self.in_d(f_d), self.in_e(f_e)
         m = self._factor(a0) * self._factor(b0)  # bounded whatever the features' scale
         a1, b1 = a0 + m, b0 + m
-        a2 = a1 + a1 * self.gate_e(b1)
-        b2 = b1 + b1 * self.gate_d(a1)
-        a3 = a2 + a2 * self.spatial(b2)
-        b3 = b2 + b2 * self.spatial(a2)
+        # the gates return their input gated (x * sigmoid), so each cross-stream term is a
+        # product of both streams too: its gated factor enters with unit RMS
+        a2 = a1 + a1 * self._factor(self.gate_e(b1))
+        b2 = b1 + b1 * self._factor(self.gate_d(a1))
+        a3 = a2 + a2 * self._factor(self.spatial(b2))
+        b3 = b2 + b2 * self._factor(self.spatial(a2))
         a4, b4 = self.out_d(a3), self.out_e(b3)
         product = self._factor(a4) * self._factor(b4)
         return self.merge(torch.cat([product, torch.maximum(a4, b4)], dim=1))

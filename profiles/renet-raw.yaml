@@ -1,0 +1,5 @@
+# RENet's block as the paper writes it (raw products a0*b0, a4*b4), for the before/after
+# perturbation study: `steerfuse perturb --variants renet --params profiles/renet-raw.yaml`.
+extends: ../params.yaml
+model:
+  renet_normalised_products: false
