@@ -391,12 +391,21 @@ tracking:
 
 # --- drive: closed-loop drives, `steerfuse drive` (steerfuse/config/drive.py)
 drive:
-  starts:                     # (track, seed) of the simulator: layout, start and direction;
-    - {track: hall, seed: 201}  # none of them among `sequences` (never trained on)
-    - {track: random, seed: 202}
+  tracks:                     # the drive set (track, seed): the seed fixes a random layout and
+    - {track: hall, seed: 201}  # the direction; none among `sequences` (layouts never trained
+    - {track: random, seed: 202}  # on: hall is a test bag's layout, random seeds are new)
     - {track: random, seed: 203}
-  laps: 1
-  max_duration_s: 25.0        # a drive ends after `laps`, at a collision or at this time
+    - {track: random, seed: 204}
+  extra_tracks: []            # your own circuit files (paths), driven like the tracks (seed 0)
+  laps: 2                     # laps per track, each from a seeded random start on the centreline
+  lap_time_limit_s: 60.0      # a lap is given up after this (or at a wall contact)
+  start_lateral_m: 0.1        # a lap starts up to this far beside the centreline (uniform)
+  lidar_noise_m: 0.0          # Gaussian sigma on every range the model sees (TinyLidarNet: 0.5)
+  calibration_error:          # the car's camera moved from the model's calibration (robustness)
+    rotation_axis: yaw        # roll | pitch | yaw (camera body frame: x fwd, y left, z up)
+    rotation_deg: 0.0
+    translation_axis: x       # x | y | z
+    translation_cm: 0.0
   speed_scale: 1.0            # x the expert's speed profile (e.g. 1.2: faster than trained)
   latency: fixed              # fixed (latency_s, deterministic) | measured (compute time)
   latency_s: 0.010            # pair closed -> command in force (then at the next control tick)
@@ -404,7 +413,8 @@ drive:
                               # on one expert drive against 1 px, 4x4-block event counts: 2 px
                               # 0.97x the events, corr 0.990, 2-3x faster; 4 px 0.91x, 0.974
   completion_progress: 0.99   # a lap counts as completed at this fraction (f1tenth_benchmarks)
-  openloop_duration_s: 8.0    # expert drives this long with the model watching (0 = all)
+  openloop_duration_s: 8.0    # expert drives each track's first start this long with the
+                              # model watching: open-loop RMSE (0 = one lap)
   test_metrics_dir: metrics   # the main pipeline's metrics/RUN.json (the report's test RMSE)
   footprint:                  # the car's outline from the rear axle (f1tenth_gym's car)
     length_m: 0.58

@@ -1,5 +1,7 @@
 # closed-loop: the expert and every exported row of study.variants drive the simulated car
-# over the drive set (params.yaml `drive:`); then the table and the plot. Paths are
+# drive.laps laps on each track of the drive set (params.yaml `drive:`), each lap from a
+# seeded random start; then the table (completion with its Wilson interval, lap time against
+# the expert, collisions per km) and the plots. Paths are
 # relative to the repository root (wdir).
 stages:
   drive-expert:
@@ -97,6 +99,8 @@ stages:
       - src/steerfuse/sim
       - src/steerfuse/tracking
     params:
+      - drive
+      - sim.world
       - pipelines/closed-loop/params.yaml:
           - study
     outs:
@@ -105,4 +109,6 @@ stages:
       - ${paths.reports}/closed-loop.csv:
           cache: false
       - ${paths.reports}/closed-loop.png:
+          cache: false
+      - ${paths.reports}/closed-loop-tracks.png:
           cache: false

@@ -142,11 +142,11 @@ def test_a_model_that_circles_hits_the_wall(cl_dir: Path, cl_params) -> None:
 
 def test_the_expert_completes_a_lap(cl_params) -> None:
     params = dataclasses.replace(
-        cl_params, drive=dataclasses.replace(cl_params.drive, max_duration_s=25.0)
+        cl_params, drive=dataclasses.replace(cl_params.drive, lap_time_limit_s=25.0)
     )
     log = drive(params, OVAL, None, camera=False)
     m = drive_metrics(log, 0.99, 25.0)
-    assert log.end == "laps" and m["completed"] and m["progress"] == 1.0
+    assert log.end == "laps" and m["completed"] and 0.99 <= m["progress"] < 0.995
     assert 5.0 < m["lap_time_s"] < 20.0  # 24.2 m at up to 3 m/s from a standstill
     assert m["cross_track_mean_m"] < 0.1 and not m["collision"]
 
@@ -187,11 +187,11 @@ def test_drive_command_pipeline_outputs_and_report(cl_dir: Path, tmp_path: Path,
         assert main(["drive", "--model", m, "--params", str(pfile), "--root", str(tmp_path)]) == 0
     assert main(["drive", "--expert", "--params", str(pfile), "--root", str(tmp_path)]) == 0
     out = capsys.readouterr().out
-    assert "expert: 1 drives" in out
+    assert "expert: 2 laps" in out
     rec = json.loads((tmp_path / "metrics/drive/fused.json").read_text())
     assert rec["camera"] is True and rec["variant"] == "fused"
     agg = rec["aggregate"]
-    assert agg["drives"] == 1 and agg["openloop_pairs"] > 10
+    assert agg["laps"] == 2 and agg["openloop_pairs"] > 10
     assert agg["openloop_rmse_deg"] > 0 and 0 <= agg["deadline_miss_share"] <= 1
     assert json.loads((tmp_path / "metrics/drive/lidar.json").read_text())["camera"] is False
     for name in ("lidar", "fused", "expert"):
@@ -202,12 +202,18 @@ def test_drive_command_pipeline_outputs_and_report(cl_dir: Path, tmp_path: Path,
     runs = client.search_runs([exp.experiment_id])
     assert sorted(r.info.run_name for r in runs) == ["expert", "fused", "lidar"]
     assert all("completion_rate" in r.data.metrics for r in runs)
+    # 0.6 s laps: none completes; 0 of 2 is the Wilson interval [0, 0.66]
+    assert all(r.data.metrics["completion_ci_high"] == pytest.approx(0.6576) for r in runs)
     assert main(["report", "--params", str(pfile), "--root", str(tmp_path)]) == 0
     md = (tmp_path / "reports/closed-loop.md").read_text()
-    assert "| expert |" in md and "| fused |" in md and "| lidar |" in md
+    assert "| expert | 0.00 [0.00, 0.66] | 0 | 2 |" in md and "| fused |" in md
+    assert "## Laps completed per track" in md and "| lidar | 0/2 |" in md
+    assert "lap time / expert" in md and "collisions / km" in md
     csv = (tmp_path / "reports/closed-loop.csv").read_text().splitlines()
-    assert csv[0].startswith("row,completion_rate") and len(csv) == 4
-    assert (tmp_path / "reports/closed-loop.png").read_bytes()[:4] == b"\x89PNG"
+    assert csv[0].startswith("row,completion_rate,completion_ci_low,completion_ci_high")
+    assert len(csv) == 4
+    for png in ("closed-loop.png", "closed-loop-tracks.png"):
+        assert (tmp_path / "reports" / png).read_bytes()[:4] == b"\x89PNG"
 
 
 TORCH_FREE = """
@@ -230,20 +236,28 @@ def test_drive_runs_without_torch(cl_dir: Path, tmp_path: Path) -> None:
     code = TORCH_FREE.format(model=str(cl_dir / "fused.onnx"), params=str(pfile), out=str(tmp_path))
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
-    assert json.loads((tmp_path / "fused.json").read_text())["aggregate"]["drives"] == 1
+    assert json.loads((tmp_path / "fused.json").read_text())["aggregate"]["laps"] == 1
 
 
 @pytest.mark.parametrize(
     ("drive", "fragment"),
     [
-        ({"starts": []}, "starts must list at least one"),
+        ({"tracks": []}, "tracks must list at least one"),
         ({"laps": 0}, "laps must be a positive integer"),
+        ({"lap_time_limit_s": 0}, "lap_time_limit_s must be a positive number"),
+        ({"lidar_noise_m": -0.1}, "lidar_noise_m must be a non-negative finite number"),
+        ({"lidar_noise_m": float("nan")}, "lidar_noise_m must be a non-negative finite number"),
+        ({"start_lateral_m": 1.5}, "start_lateral_m must be below 1 m"),
+        ({"calibration_error": {"rotation_deg": 95}}, "rotation_deg must lie within (-90, 90)"),
+        ({"calibration_error": {"translation_cm": float("inf")}}, "must be a finite number"),
+        ({"calibration_error": {"rotation_axis": "up"}}, "must be one of ['roll', 'pitch'"),
+        ({"extra_tracks": [""]}, "extra_tracks must be paths"),
         ({"speed_scale": 0}, "speed_scale must be a positive number"),
         ({"latency": "sometimes"}, "must be one of ['fixed', 'measured']"),
         ({"latency_s": -0.01}, "latency_s must be a non-negative"),
         ({"completion_progress": 1.5}, "completion_progress must lie in (0, 1]"),
         ({"footprint": {"rear_overhang_m": 0.7}}, "rear_overhang_m must lie within"),
-        ({"starts": [{"track": "oval"}]}, "seed"),
+        ({"tracks": [{"track": "oval"}]}, "seed"),
     ],
 )
 def test_bad_drive_parameters_are_refused(tmp_path: Path, capsys, drive, fragment) -> None:
@@ -262,7 +276,16 @@ def test_the_repository_pipeline_drives_every_row_and_reports() -> None:
     assert params.tracking.experiment == "closed-loop"
     assert params.study.variants == main_params.train.variants
     used = {(s.track, s.seed) for s in main_params.sequences}
-    assert not used & {(s.track, s.seed) for s in params.drive.starts}  # never trained on
+    drive_set = params.drive.drive_set
+    assert len(drive_set) >= 4 and params.drive.laps >= 2
+    # never trained on: no drive layout is a training bag's (random: its seed is the layout)
+    trained = {
+        (s.track, s.seed if s.track == "random" else None)
+        for s in main_params.sequences
+        if s.split == "train"
+    }
+    assert not trained & {(s.track, s.seed if s.track == "random" else None) for s in drive_set}
+    assert not used & {(s.track, s.seed) for s in drive_set}
     stages = yaml.safe_load((repo / "pipelines/closed-loop/dvc.yaml").read_text())["stages"]
     assert stages["drive"]["foreach"] == "${study.variants}"
     cmds = [stages["drive-expert"]["cmd"], stages["drive"]["do"]["cmd"], stages["report"]["cmd"]]

@@ -34,8 +34,9 @@ PARAMS = {
         "camera": {"width": 86, "height": 65, "fx": 56.6, "fy": 56.5, "cx": 43.4, "cy": 33.4}
     },
     "drive": {
-        "starts": [{"track": "oval", "seed": 301}],
-        "max_duration_s": 1.0,
+        "tracks": [{"track": "oval", "seed": 301}],
+        "laps": 2,
+        "lap_time_limit_s": 0.6,
         "openloop_duration_s": 0.5,
     },
     "runtime": {"threads": 1},

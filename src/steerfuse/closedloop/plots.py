@@ -1,4 +1,4 @@
-"""A row's drives as pictures: paths on the track, and steering over time (matplotlib)."""
+"""A row's laps as pictures: paths on each track, and steering over time (matplotlib)."""
 
 from __future__ import annotations
 
@@ -7,10 +7,16 @@ from pathlib import Path
 from matplotlib.collections import LineCollection
 
 from steerfuse.atomic import atomic_path
-from steerfuse.closedloop.loop import DriveLog
+from steerfuse.config import Params
+from steerfuse.config.drive import DriveStart
 from steerfuse.plotting import pyplot
 
 plt = pyplot()
+
+
+def track_label(track: str, seed: int) -> str:
+    """`hall/201`; a circuit file by its stem."""
+    return f"{Path(track).stem if '/' in track or '.' in track else track}/{seed}"
 
 
 def _grid(n: int, size: tuple[float, float]):
@@ -30,40 +36,69 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
+def _on(track: DriveStart, laps: list[dict]) -> list[dict]:
+    return [d for d in laps if (d["track"], d["seed"]) == (track.track, track.seed)]
+
+
+def draw_track(ax, params: Params, track: DriveStart) -> None:
+    from steerfuse.closedloop.laps import track_walls
+
+    a, b = track_walls(params, track)
+    ax.add_collection(LineCollection(list(zip(a, b, strict=True)), colors="0.3", lw=1))
+    ax.set_aspect("equal")
+
+
+def draw_laps(ax, laps: list[dict], color: str, label: str, lw: float = 1.2) -> None:
+    """Each lap's path, its start (dot) and where it touched a wall (cross)."""
+    for k, d in enumerate(laps):
+        x, y = d["path"]["x"], d["path"]["y"]
+        ax.plot(x, y, color=color, lw=lw, alpha=0.8, label=label if k == 0 else None)
+        ax.plot(x[:1], y[:1], "o", color=color, ms=3)
+        if d.get("collision_xy") is not None:
+            ax.plot(*d["collision_xy"], "x", color="tab:red", ms=8, mew=2)
+
+
 def trajectory_plot(
-    name: str, logs: list[DriveLog], experts: list[DriveLog | None], path: Path
+    params: Params,
+    name: str,
+    tracks: tuple[DriveStart, ...],
+    drives: list[dict],
+    experts: list[dict],
+    path: Path,
 ) -> Path:
-    """Walls, the expert's and the row's paths and where the car touched a wall, per start."""
-    fig, axes = _grid(len(logs), (5.0, 4.5))
-    for ax, log, ref in zip(axes, logs, experts, strict=True):
-        if log.walls is not None:
-            a, b = log.walls
-            ax.add_collection(LineCollection(list(zip(a, b, strict=True)), colors="0.3", lw=1))
-        if ref is not None:
-            ax.plot(ref.x, ref.y, color="tab:green", lw=1.2, label="expert")
-        ax.plot(log.x, log.y, color="tab:blue", lw=1.2, label=name)
-        ax.plot(log.x[:1], log.y[:1], "o", color="tab:blue", ms=4)
-        if log.collision_xy is not None:
-            ax.plot(*log.collision_xy, "x", color="tab:red", ms=10, mew=2, label="collision")
-        ax.set_title(f"{log.track} seed {log.seed}: {log.end}", fontsize=9)
-        ax.set_aspect("equal")
+    """Per track: walls, the expert's and the row's laps, where the car touched a wall."""
+    fig, axes = _grid(len(tracks), (5.0, 4.5))
+    for ax, t in zip(axes, tracks, strict=False):
+        draw_track(ax, params, t)
+        mine = _on(t, drives)
+        if experts:
+            draw_laps(ax, _on(t, experts), "tab:green", "expert", lw=0.8)
+        draw_laps(ax, mine, "tab:blue", name)
+        done = sum(d["completed"] for d in mine)
+        ax.set_title(f"{track_label(t.track, t.seed)}: {done}/{len(mine)} laps", fontsize=9)
         ax.autoscale()
         ax.legend(fontsize=7, loc="upper right")
-    fig.suptitle(f"closed loop: {name}")
+    fig.suptitle(f"closed loop: {name} (x: wall contact)")
     fig.tight_layout()
     return _save(fig, path)
 
 
 def steering_plot(
-    name: str, logs: list[DriveLog], experts: list[DriveLog | None], path: Path
+    name: str,
+    tracks: tuple[DriveStart, ...],
+    drives: list[dict],
+    experts: list[dict],
+    path: Path,
 ) -> Path:
-    """The steering command in force over time, the row's beside the expert's."""
-    fig, axes = _grid(len(logs), (5.0, 3.0))
-    for ax, log, ref in zip(axes, logs, experts, strict=True):
-        if ref is not None:
-            ax.plot(ref.t_s, ref.steering_deg, color="tab:green", lw=1, label="expert")
-        ax.plot(log.t_s, log.steering_deg, color="tab:blue", lw=1, label=name)
-        ax.set_title(f"{log.track} seed {log.seed}", fontsize=9)
+    """The steering command in force over each track's first lap, the row's and the expert's."""
+    fig, axes = _grid(len(tracks), (5.0, 3.0))
+    for ax, t in zip(axes, tracks, strict=False):
+        for laps, color, label in ((experts, "tab:green", "expert"), (drives, "tab:blue", name)):
+            first = _on(t, laps)[:1]
+            for d in first:
+                s = d["series"]
+                ax.plot(s["t_s"], s["steering_deg"], color=color, lw=1, label=label)
+        ax.set_title(f"{track_label(t.track, t.seed)}, lap 0", fontsize=9)
         ax.set_xlabel("time [s]")
         ax.set_ylabel("steering [deg]")
         ax.legend(fontsize=7)

@@ -1,32 +1,44 @@
 """One row of the closed-loop table: a model (or the expert) over the drive set.
 
-Per start: the row drives (the camera left out when the model ignores its events input,
-which is then exact); the expert drives the same start for `openloop_duration_s` with the
-model watching, for the open-loop error on the very same tracks; and the expert's full path
-is driven once more without camera or model (cheap), for the plot. Writes the row's JSON and plots, and
-one MLflow run.
+Per track of the drive set, `drive.laps` laps, each an independent attempt from its own
+seeded start (`closedloop.laps.drive_lap`: the camera left out when the model ignores its
+events input, which is then exact); the expert drives the same starts, for the lap-time
+ratio and the plots; and the expert drives each track's first start once more with the
+model watching, for the open-loop error on the very same tracks. Writes the row's JSON and
+plots, and one MLflow run.
 """
 
 from __future__ import annotations
 
 import json
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from steerfuse.atomic import atomic_path
-from steerfuse.closedloop.loop import DriveLog, drive
-from steerfuse.closedloop.metrics import aggregate, drive_metrics
-from steerfuse.closedloop.plots import steering_plot, trajectory_plot
-from steerfuse.closedloop.sensors import check_model_fits, uses_events
+from steerfuse.closedloop.laps import SERIES, lap_jobs, load_model, run_laps, watch_lap
+from steerfuse.closedloop.metrics import aggregate
+from steerfuse.closedloop.plots import steering_plot, track_label, trajectory_plot
 from steerfuse.config import Params
 from steerfuse.config.drive import DriveStart
 from steerfuse.errors import SteerfuseError
-from steerfuse.runtime.runner import SteeringRunner
-from steerfuse.runtime.session import SessionConfig
 from steerfuse.sim.track import track_names
 
 EXPERT = "expert"
+PER_TRACK_KEYS = (
+    "laps",
+    "completed",
+    "completion_rate",
+    "completion_ci_low",
+    "completion_ci_high",
+    "collisions",
+    "collisions_per_km",
+    "lap_time_mean_s",
+    "lap_time_ratio_mean",
+    "cross_track_mean_m",
+    "cross_track_max_m",
+)
 
 
 @dataclass(frozen=True)
@@ -51,10 +63,11 @@ def row_outputs(params: Params, name: str, out: str | Path | None, root: Path) -
     )
 
 
-def check_starts(starts: tuple[DriveStart, ...]) -> None:
+def check_tracks(tracks: tuple[DriveStart, ...]) -> None:
+    """Every track a built-in layout or an existing circuit file."""
     known = track_names()
-    for s in starts:
-        if s.track not in known:
+    for s in tracks:
+        if s.track not in known and not Path(s.track).is_file():
             raise SteerfuseError(f"unknown track {s.track!r} (known: {', '.join(known)})")
 
 
@@ -63,76 +76,66 @@ def drive_row(
     name: str,
     model: str | Path | None,
     *,
-    starts: tuple[DriveStart, ...] | None = None,
+    tracks: tuple[DriveStart, ...] | None = None,
     laps: int | None = None,
     duration_s: float | None = None,
     out: str | Path | None = None,
     root: str | Path = ".",
+    mapper: Callable[[list[tuple]], list[dict]] = run_laps,
 ) -> dict:
-    """Drive `model` (None: the expert) over the start set; the row's record (also written)."""
+    """Drive `model` (None: the expert) `laps` laps on each track; the row's record (also
+    written). `duration_s`: one timed drive per track instead. `mapper` runs a list of
+    `drive_lap` argument tuples (default: in order, here)."""
     root = Path(root)
     cfg = params.drive
-    starts = cfg.starts if starts is None else starts
-    check_starts(starts)
-    runner = None
-    if model is not None:
-        path = Path(model)
-        if path.suffix != ".onnx":
-            raise SteerfuseError("not an .onnx model file", file=str(path))
-        runner = SteeringRunner(path, session=SessionConfig.from_params(params.runtime))
-        check_model_fits(runner, params)
-    camera = runner is not None and uses_events(runner)
-    period_ms = 1e3 / params.sim.lidar.rate_hz
+    tracks = cfg.drive_set if tracks is None else tracks
+    check_tracks(tracks)
+    laps = 1 if duration_s else (cfg.laps if laps is None else laps)
+    camera = False
+    model_str = None if model is None else str(model)
+    variant = EXPERT
+    if model_str is not None:
+        runner, camera = load_model(params, model_str)  # one clear error before any drive
+        variant = runner.variant
     wall = time.perf_counter()
-    logs: list[DriveLog] = []
-    experts: list[DriveLog | None] = []
-    watched: list[DriveLog] = []
-    for start in starts:
-        kw = {"laps": laps, "duration_s": duration_s}
-        if runner is None:
-            logs.append(drive(params, start, None, camera=False, **kw))
-            experts.append(None)
-            continue
-        logs.append(drive(params, start, runner, camera=camera, **kw))
-        limit = duration_s or cfg.max_duration_s
-        watch_s = min(cfg.openloop_duration_s, limit) if cfg.openloop_duration_s else limit
-        watched.append(
-            drive(params, start, runner, camera=camera, watch=True, laps=laps, duration_s=watch_s)
-        )
-        experts.append(drive(params, start, None, camera=False, **kw))
+    jobs = lap_jobs(params, model_str, tracks, laps)
+    if duration_s:
+        jobs = [(*job, duration_s) for job in jobs]
+    expert_jobs = [] if model_str is None else [(params, None, *job[2:]) for job in jobs]
+    results = mapper(jobs + expert_jobs)
+    drives, experts = results[: len(jobs)], results[len(jobs) :]
+    watched = []
+    if model_str is not None:
+        watched = [watch_lap(params, model_str, t.track, t.seed) for t in tracks]
     wall = time.perf_counter() - wall
-    drives = [drive_metrics(g, cfg.completion_progress, period_ms) for g in logs]
-    agg = aggregate(drives, logs, period_ms)
-    if watched:
-        ol = aggregate([drive_metrics(g, 1.0, period_ms) for g in watched], watched, period_ms)
-        agg["openloop_rmse_deg"], agg["openloop_pairs"] = (
-            ol["openloop_rmse_deg"],
-            ol["openloop_pairs"],
-        )
-        for d, g in zip(drives, watched, strict=True):
-            m = drive_metrics(g, 1.0, period_ms)
-            d["openloop_rmse_deg"], d["openloop_pairs"] = (
-                m["openloop_rmse_deg"],
-                m["openloop_pairs"],
-            )
+    period_ms = 1e3 / params.sim.lidar.rate_hz
+    ref = None if model_str is None else experts
+    agg = aggregate(drives, ref, period_ms, watched)
+    per_track = {}
+    for t in tracks:
+        mine = [d for d in drives if (d["track"], d["seed"]) == (t.track, t.seed)]
+        a = aggregate(mine, ref, period_ms)
+        per_track[track_label(t.track, t.seed)] = {k: a[k] for k in PER_TRACK_KEYS}
     record = {
         "row": name,
-        "model": None if model is None else str(model),
-        "variant": EXPERT if runner is None else runner.variant,
+        "model": model_str,
+        "variant": variant,
         "camera": camera,
-        "drive": {k: v for k, v in asdict(cfg).items() if k != "starts"}
-        | {"starts": [asdict(s) for s in starts], "laps": cfg.laps if laps is None else laps}
+        "drive": {k: v for k, v in asdict(cfg).items() if k not in ("tracks", "extra_tracks")}
+        | {"tracks": [asdict(s) for s in tracks], "laps": laps}
         | ({"duration_s": duration_s} if duration_s else {}),
         "aggregate": agg,
-        "drives": drives,
+        "per_track": per_track,
+        "drives": [{k: v for k, v in d.items() if k != SERIES} for d in drives],
+        "expert_drives": [{k: v for k, v in d.items() if k != SERIES} for d in experts],
         "wall_s": round(wall, 2),
     }
     paths = row_outputs(params, name, out, root)
     paths.metrics.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(paths.metrics) as tmp:
         tmp.write_text(json.dumps(record, indent=2) + "\n")
-    trajectory_plot(name, logs, experts, paths.trajectory)
-    steering_plot(name, logs, experts, paths.steering)
+    trajectory_plot(params, name, tracks, drives, experts, paths.trajectory)
+    steering_plot(name, tracks, drives, experts, paths.steering)
     _track(params, name, record, paths, root)
     return record
 

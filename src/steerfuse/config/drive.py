@@ -1,9 +1,10 @@
 """The closed-loop drives (the `drive:` section): where the exported model steers the simulator.
 
-Starts are (track, seed) pairs of the simulator: the seed fixes a random track's layout, the
-start position and the driving direction, so a start set not among `sequences` is a set of
-positions the model never saw in training. Speed follows the expert's speed profile (the
-model predicts steering only) times `speed_scale`.
+The drive set is a list of (track, seed) pairs of the simulator: the seed fixes a random
+track's layout and the driving direction. On each track the model drives `laps` laps, each
+an independent attempt of one lap from its own seeded start on the centreline (the field's
+protocol, f1tenth_benchmarks / TinyLidarNet), and the expert drives the same starts. Speed
+follows the expert's speed profile (the model predicts steering only) times `speed_scale`.
 """
 
 from __future__ import annotations
@@ -11,6 +12,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from typing import Literal
+
+from steerfuse.config.robustness import RotationAxis, TranslationAxis
 
 
 @dataclass(frozen=True)
@@ -38,27 +41,65 @@ class Footprint:
 
 
 @dataclass(frozen=True)
+class CalibrationError:
+    """The simulated car's event camera moved from where the model's calibration puts it.
+
+    The robustness study's calibration error (`steerfuse.data.perturb`), in closed loop: a
+    rotation about / a translation along one axis of the camera body frame (x forward, y
+    left, z up), composed exactly as `preprocess.geometry.moved_pose`. The model keeps its
+    nominal calibration, so its depth maps no longer line up with the events. Zero: none.
+    """
+
+    rotation_axis: RotationAxis = "yaw"
+    rotation_deg: float = 0.0
+    translation_axis: TranslationAxis = "x"
+    translation_cm: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("rotation_deg", "translation_cm"):
+            if not math.isfinite(getattr(self, name)):
+                raise ValueError(f"calibration_error {name} must be a finite number")
+        if abs(self.rotation_deg) >= 90.0:
+            raise ValueError("calibration_error rotation_deg must lie within (-90, 90)")
+
+    @property
+    def zero(self) -> bool:
+        return self.rotation_deg == 0.0 and self.translation_cm == 0.0
+
+
+@dataclass(frozen=True)
 class DriveParams:
-    """laps / max_duration_s: a drive ends after `laps` laps, at a collision, or at the time
-    limit. latency: `fixed` applies each command `latency_s` after its pair closed (the
+    """tracks: the drive set; extra_tracks: the user's own circuit files (paths), driven like
+    the tracks (seed 0). laps: laps per track, each an independent attempt from a seeded
+    random start on the centreline (heading along it, up to `start_lateral_m` beside it);
+    a lap completes at `completion_progress` of its length and is given up at a wall contact
+    or after `lap_time_limit_s`. lidar_noise_m: Gaussian sigma added to every range the
+    model sees (seeded, clipped to the scanner's usable range; TinyLidarNet: 0.5).
+    latency: `fixed` applies each command `latency_s` after its pair closed (the
     trajectory is then deterministic); `measured` uses the measured compute time instead
     (real, but machine-dependent). render_px: the event camera renders when anything moved
     this many pixels (the recordings use sim.renderer.max_px_per_render = 1); the model sees
     event frames summed over extract.downscale-pixel blocks, so up to that many pixels of
     linear interpolation between renders stays within one model pixel, at a fraction of the
-    rendering work. openloop_duration_s: how long the expert drives with the model watching
-    (open-loop RMSE on the same starts); 0 = the whole expert drive. test_metrics_dir: the
-    main pipeline's metrics folder (the closed-loop study writes its own elsewhere, so that the
-    main report, which depends on that folder, does not depend on the drives).
+    rendering work. openloop_duration_s: how long the expert drives from each track's first
+    start with the model watching (open-loop RMSE on the same tracks); 0 = a whole lap.
+    test_metrics_dir: the main pipeline's metrics folder (the closed-loop study writes its
+    own elsewhere, so that the main report, which depends on that folder, does not depend on
+    the drives).
     """
 
-    starts: tuple[DriveStart, ...] = (
+    tracks: tuple[DriveStart, ...] = (
         DriveStart("hall", 201),
         DriveStart("random", 202),
         DriveStart("random", 203),
+        DriveStart("random", 204),
     )
-    laps: int = 1
-    max_duration_s: float = 25.0
+    extra_tracks: tuple[str, ...] = ()
+    laps: int = 2
+    lap_time_limit_s: float = 60.0
+    start_lateral_m: float = 0.1
+    lidar_noise_m: float = 0.0
+    calibration_error: CalibrationError = field(default_factory=CalibrationError)
     speed_scale: float = 1.0
     latency: Literal["fixed", "measured"] = "fixed"
     latency_s: float = 0.010
@@ -70,17 +111,28 @@ class DriveParams:
     footprint: Footprint = field(default_factory=Footprint)
 
     def __post_init__(self) -> None:
-        if not self.starts:
-            raise ValueError("starts must list at least one {track, seed}")
+        if not self.tracks and not self.extra_tracks:
+            raise ValueError("tracks must list at least one {track, seed}")
+        if any(not str(t).strip() for t in self.extra_tracks):
+            raise ValueError("extra_tracks must be paths of circuit files")
         if isinstance(self.laps, bool) or self.laps < 1:
             raise ValueError("laps must be a positive integer")
-        for name in ("max_duration_s", "speed_scale", "render_px"):
+        for name in ("lap_time_limit_s", "speed_scale", "render_px"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be a positive number")
-        if not (math.isfinite(self.latency_s) and self.latency_s >= 0):
-            raise ValueError("latency_s must be a non-negative number of seconds")
+        for name in ("latency_s", "start_lateral_m", "lidar_noise_m"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be a non-negative finite number")
+        if self.start_lateral_m >= 1.0:
+            raise ValueError("start_lateral_m must be below 1 m (a start inside the track)")
         if not 0 < self.completion_progress <= 1:
             raise ValueError("completion_progress must lie in (0, 1]")
         if not (math.isfinite(self.openloop_duration_s) and self.openloop_duration_s >= 0):
             raise ValueError("openloop_duration_s must be >= 0 (0 = the whole drive)")
+
+    @property
+    def drive_set(self) -> tuple[DriveStart, ...]:
+        """The tracks, then the user's circuit files (seed 0)."""
+        return self.tracks + tuple(DriveStart(path, 0) for path in self.extra_tracks)

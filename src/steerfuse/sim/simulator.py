@@ -67,6 +67,9 @@ def camera_poses(params: Params) -> tuple[CameraPose, CameraPose]:
 
 
 class Simulator:
+    # a closed-loop lap may start beside the centreline (left positive); set before reset()
+    start_lateral_m: float = 0.0
+
     def __init__(
         self, params: Params, seed: int, track: str = "random", *, camera: bool = True
     ) -> None:
@@ -135,6 +138,7 @@ class Simulator:
         i = int(np.searchsorted(self.route.s, self.start_s) % len(self.route.points))
         p0, p1 = self.route.points[i], self.route.points[(i + 1) % len(self.route.points)]
         yaw = float(np.arctan2(*(p1 - p0)[::-1]))
+        p0 = p0 + self.start_lateral_m * np.array([-np.sin(yaw), np.cos(yaw)])
         self.vehicle = Vehicle(sim.vehicle, VehicleState(float(p0[0]), float(p0[1]), yaw))
         self.lidar = Lidar(
             sim.lidar,

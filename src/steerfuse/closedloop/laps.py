@@ -1,0 +1,155 @@
+"""A row's laps as independent jobs: plain arguments in, a plain dict out.
+
+`drive_lap(params, model, track, seed, lap)` drives one lap attempt from lap `lap`'s seeded
+start (`closedloop.starts`) and returns its metrics, its path and its steering; the model
+(None: the expert) is loaded once per process. Nothing is shared between jobs, so a row's
+laps may run in any order and in any process (a pool maps `drive_lap` over `lap_jobs`).
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from steerfuse.closedloop.loop import DriveLog, drive
+from steerfuse.closedloop.metrics import drive_metrics
+from steerfuse.closedloop.sensors import check_model_fits, uses_events
+from steerfuse.closedloop.starts import lap_start
+from steerfuse.config import Params, load_params
+from steerfuse.config.drive import DriveStart
+from steerfuse.config.loader import from_mapping
+from steerfuse.errors import SteerfuseError
+from steerfuse.runtime.runner import SteeringRunner
+from steerfuse.runtime.session import SessionConfig
+from steerfuse.sim.simulator import Simulator
+
+PATH_EVERY = 10  # controller ticks between the points of a lap's stored path (0.2 s at 50 Hz)
+
+# what a job returns beside the metrics, for the row's plots; not written to the row's JSON
+SERIES = "series"
+
+
+def as_params(params: Params | Mapping[str, Any] | str | Path) -> Params:
+    """A Params, a params mapping (as in params.yaml) or a parameter file's path."""
+    if isinstance(params, Params):
+        return params
+    if isinstance(params, Mapping):
+        return from_mapping(Params, params)
+    return load_params(params)
+
+
+@functools.lru_cache(maxsize=4)
+def _load(path: str, session: SessionConfig) -> tuple[SteeringRunner, bool]:
+    runner = SteeringRunner(Path(path), session=session)
+    return runner, uses_events(runner)
+
+
+def load_model(params: Params, model: str | Path) -> tuple[SteeringRunner, bool]:
+    """(runner, camera needed) for an exported .onnx that fits the simulator's sensors;
+    a SteerfuseError naming the file otherwise."""
+    path = Path(model)
+    if path.suffix != ".onnx":
+        raise SteerfuseError("not an .onnx model file", file=str(path))
+    runner, camera = _load(str(path), SessionConfig.from_params(params.runtime))
+    check_model_fits(runner, params)
+    return runner, camera
+
+
+def lap_jobs(
+    params: Params | Mapping[str, Any] | str | Path,
+    model: str | None,
+    tracks: tuple[DriveStart, ...],
+    laps: int,
+) -> list[tuple]:
+    """The argument tuples of `drive_lap` for every lap of every track, track by track."""
+    return [(params, model, t.track, t.seed, k) for t in tracks for k in range(laps)]
+
+
+def drive_lap(
+    params: Params | Mapping[str, Any] | str | Path,
+    model: str | None,
+    track: str,
+    seed: int,
+    lap: int,
+    duration_s: float | None = None,
+) -> dict:
+    """Lap `lap` on (track, seed): the model at path `model` (None: the expert) drives one
+    lap from that lap's start (`duration_s`: a timed drive from there instead). The lap's
+    metrics (`metrics.drive_metrics`), its start, its path every PATH_EVERY ticks, and under
+    SERIES the steering over time and the compute times (for the row's plots and pooling)."""
+    params = as_params(params)
+    runner, camera = (None, False) if model is None else load_model(params, model)
+    start = lap_start(seed, lap, params.drive.start_lateral_m)
+    log = drive(
+        params,
+        DriveStart(track, seed),
+        runner,
+        camera=camera,
+        laps=0 if duration_s else 1,
+        duration_s=duration_s,
+        lap=start,
+    )
+    return lap_record(log, params, start.fraction, start.lateral_m)
+
+
+def lap_record(log: DriveLog, params: Params, fraction: float, lateral_m: float) -> dict:
+    period_ms = 1e3 / params.sim.lidar.rate_hz
+    rec = drive_metrics(log, params.drive.completion_progress, period_ms)
+    rec |= {
+        "lap": log.lap,
+        "start": {"fraction": round(fraction, 6), "lateral_m": round(lateral_m, 4)},
+        "path": {
+            "x": [round(v, 3) for v in log.x[::PATH_EVERY]],
+            "y": [round(v, 3) for v in log.y[::PATH_EVERY]],
+        },
+        SERIES: {
+            "t_s": log.t_s,
+            "steering_deg": log.steering_deg,
+            "compute_ms": log.compute_ms,
+            "cross_track_m": log.cross_track_m,
+        },
+    }
+    return rec
+
+
+def watch_lap(
+    params: Params | Mapping[str, Any] | str | Path, model: str, track: str, seed: int
+) -> dict:
+    """The expert drives lap 0 of (track, seed) with the model watching: the model's
+    open-loop steering error on the very same track (`openloop_duration_s`, 0 = one lap)."""
+    params = as_params(params)
+    runner, camera = load_model(params, model)
+    cfg = params.drive
+    start = lap_start(seed, 0, cfg.start_lateral_m)
+    log = drive(
+        params,
+        DriveStart(track, seed),
+        runner,
+        camera=camera,
+        watch=True,
+        laps=1,
+        duration_s=cfg.openloop_duration_s or None,
+        lap=start,
+    )
+    pred, exp = np.asarray(log.openloop_predicted), np.asarray(log.openloop_expert)
+    return {
+        "track": track,
+        "seed": seed,
+        "openloop_pairs": len(pred),
+        "openloop_sq_sum": float(np.sum((pred - exp) ** 2)),
+    }
+
+
+def run_laps(jobs: list[tuple]) -> list[dict]:
+    """`drive_lap` over the jobs, in order, in this process."""
+    return [drive_lap(*job) for job in jobs]
+
+
+def track_walls(params: Params, track: DriveStart) -> tuple[np.ndarray, np.ndarray]:
+    """(a, b) wall segments of (track, seed), as the drives see them (for the plots)."""
+    with Simulator(params, seed=track.seed, track=track.track, camera=False) as sim:
+        return sim.track.walls.a.copy(), sim.track.walls.b.copy()
