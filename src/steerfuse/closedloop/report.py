@@ -44,6 +44,7 @@ COLUMNS = [
     ("openloop_rmse_deg", "open-loop RMSE, drive set [deg]", ".3f"),
     ("test_rmse_deg", "open-loop RMSE, test bags [deg]", ".3f"),
     ("wall_s", "wall [s]", ".0f"),
+    ("cpu_s", "CPU [s]", ".0f"),
 ]
 
 
@@ -66,7 +67,7 @@ def closed_loop_rows(params: Params, root: str | Path = ".") -> list[dict[str, A
         test = ((test or _read(tested / f"{name}.json")) or {}).get("test") or {}
         rows.append(
             {"row": name, **(rec.get("aggregate") or {}), "test_rmse_deg": test.get("rmse")}
-            | {"wall_s": rec.get("wall_s")}
+            | {"wall_s": rec.get("wall_s"), "cpu_s": rec.get("cpu_s")}
             | {"per_track": rec.get("per_track") or {}, "paths": rec.get("drives") or []}
         )
     return rows

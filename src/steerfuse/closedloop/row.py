@@ -11,6 +11,7 @@ plots, and one MLflow run.
 from __future__ import annotations
 
 import json
+import resource
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
@@ -71,6 +72,15 @@ def check_tracks(tracks: tuple[DriveStart, ...]) -> None:
             raise SteerfuseError(f"unknown track {s.track!r} (known: {', '.join(known)})")
 
 
+def cpu_seconds() -> float:
+    """User + system CPU time of this process and its finished children (the camera worker)."""
+    own, kids = (
+        resource.getrusage(resource.RUSAGE_SELF),
+        resource.getrusage(resource.RUSAGE_CHILDREN),
+    )
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+
 def drive_row(
     params: Params,
     name: str,
@@ -97,7 +107,7 @@ def drive_row(
     if model_str is not None:
         runner, camera = load_model(params, model_str)  # one clear error before any drive
         variant = runner.variant
-    wall = time.perf_counter()
+    wall, cpu = time.perf_counter(), cpu_seconds()
     jobs = lap_jobs(params, model_str, tracks, laps)
     if duration_s:
         jobs = [(*job, duration_s) for job in jobs]
@@ -107,7 +117,7 @@ def drive_row(
     watched = []
     if model_str is not None:
         watched = [watch_lap(params, model_str, t.track, t.seed) for t in tracks]
-    wall = time.perf_counter() - wall
+    wall, cpu = time.perf_counter() - wall, cpu_seconds() - cpu
     period_ms = 1e3 / params.sim.lidar.rate_hz
     ref = None if model_str is None else experts
     agg = aggregate(drives, ref, period_ms, watched)
@@ -129,6 +139,7 @@ def drive_row(
         "drives": [{k: v for k, v in d.items() if k != SERIES} for d in drives],
         "expert_drives": [{k: v for k, v in d.items() if k != SERIES} for d in experts],
         "wall_s": round(wall, 2),
+        "cpu_s": round(cpu, 2),  # of the drives here (a pool's workers are not counted)
     }
     paths = row_outputs(params, name, out, root)
     paths.metrics.parent.mkdir(parents=True, exist_ok=True)

@@ -70,7 +70,10 @@ def run(args: argparse.Namespace) -> int:
 
 def print_row(record: dict) -> None:
     a = record["aggregate"]
-    print(f"{record['row']}: {a['laps']} laps in {record['wall_s']:.1f} s wall")
+    print(
+        f"{record['row']}: {a['laps']} laps in {record['wall_s']:.1f} s wall, "
+        f"{record['cpu_s']:.1f} s CPU"
+    )
     for d in record["drives"]:
         print(
             f"  {d['track']:>8} seed {d['seed']:<5} lap {d['lap']:<3} {d['end']:<9} "
