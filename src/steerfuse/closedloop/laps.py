@@ -43,7 +43,7 @@ def as_params(params: Params | Mapping[str, Any] | str | Path) -> Params:
 
 
 @functools.lru_cache(maxsize=4)
-def _load(path: str, session: SessionConfig) -> tuple[SteeringRunner, bool]:
+def _load(path: str, session: SessionConfig, stamp: tuple) -> tuple[SteeringRunner, bool]:
     runner = SteeringRunner(Path(path), session=session)
     return runner, uses_events(runner)
 
@@ -54,7 +54,12 @@ def load_model(params: Params, model: str | Path) -> tuple[SteeringRunner, bool]
     path = Path(model)
     if path.suffix != ".onnx":
         raise SteerfuseError("not an .onnx model file", file=str(path))
-    runner, camera = _load(str(path), SessionConfig.from_params(params.runtime))
+    try:
+        st = path.stat()
+        stamp = (st.st_mtime_ns, st.st_size)  # a rewritten file is loaded again
+    except OSError:
+        stamp = ()  # the runner names the missing file
+    runner, camera = _load(str(path), SessionConfig.from_params(params.runtime), stamp)
     check_model_fits(runner, params)
     return runner, camera
 

@@ -42,7 +42,7 @@ def drive_metrics(log: DriveLog, completion_progress: float, scan_period_ms: flo
         "seed": log.seed,
         "lap": log.lap,
         "end": log.end,
-        "completed": progress >= completion_progress,
+        "completed": log.end == "laps" or progress >= completion_progress,
         "progress": _r(min(max(progress, 0.0), 1.0)),
         "collision": log.end == "collision",
         "collision_xy": None if log.collision_xy is None else [_r(v) for v in log.collision_xy],
