@@ -81,11 +81,15 @@ def drive_lap(
     seed: int,
     lap: int,
     duration_s: float | None = None,
+    watch: bool = False,
 ) -> dict:
     """Lap `lap` on (track, seed): the model at path `model` (None: the expert) drives one
     lap from that lap's start (`duration_s`: a timed drive from there instead). The lap's
     metrics (`metrics.drive_metrics`), its start, its path every PATH_EVERY ticks, and under
-    SERIES the steering over time and the compute times (for the row's plots and pooling)."""
+    SERIES the steering over time and the compute times (for the row's plots and pooling).
+    `watch`: the expert drives and the model watches instead (`watch_lap`)."""
+    if watch:
+        return watch_lap(params, model, track, seed, lap)
     params = as_params(params)
     runner, camera = (None, False) if model is None else load_model(params, model)
     start = lap_start(seed, lap, params.drive.start_lateral_m)
@@ -122,14 +126,18 @@ def lap_record(log: DriveLog, params: Params, fraction: float, lateral_m: float)
 
 
 def watch_lap(
-    params: Params | Mapping[str, Any] | str | Path, model: str, track: str, seed: int
+    params: Params | Mapping[str, Any] | str | Path,
+    model: str,
+    track: str,
+    seed: int,
+    lap: int = 0,
 ) -> dict:
-    """The expert drives lap 0 of (track, seed) with the model watching: the model's
+    """The expert drives lap `lap` of (track, seed) with the model watching: the model's
     open-loop steering error on the very same track (`openloop_duration_s`, 0 = one lap)."""
     params = as_params(params)
     runner, camera = load_model(params, model)
     cfg = params.drive
-    start = lap_start(seed, 0, cfg.start_lateral_m)
+    start = lap_start(seed, lap, cfg.start_lateral_m)
     log = drive(
         params,
         DriveStart(track, seed),
@@ -144,13 +152,14 @@ def watch_lap(
     return {
         "track": track,
         "seed": seed,
+        "lap": lap,
         "openloop_pairs": len(pred),
         "openloop_sq_sum": float(np.sum((pred - exp) ** 2)),
     }
 
 
 def run_laps(jobs: list[tuple]) -> list[dict]:
-    """`drive_lap` over the jobs, in order, in this process."""
+    """`drive_lap` over the jobs (argument tuples), in order, in this process."""
     return [drive_lap(*job) for job in jobs]
 
 

@@ -18,7 +18,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from steerfuse.atomic import atomic_path
-from steerfuse.closedloop.laps import SERIES, lap_jobs, load_model, run_laps, watch_lap
+from steerfuse.closedloop.laps import SERIES, lap_jobs, load_model, run_laps
 from steerfuse.closedloop.metrics import aggregate
 from steerfuse.closedloop.plots import steering_plot, track_label, trajectory_plot
 from steerfuse.config import Params
@@ -95,7 +95,8 @@ def drive_row(
 ) -> dict:
     """Drive `model` (None: the expert) `laps` laps on each track; the row's record (also
     written). `duration_s`: one timed drive per track instead. `mapper` runs a list of
-    `drive_lap` argument tuples (default: in order, here)."""
+    `drive_lap` argument tuples (the row's laps, the expert's, the watched drives) and
+    returns their results in order (default: one after the other, here)."""
     root = Path(root)
     cfg = params.drive
     tracks = cfg.drive_set if tracks is None else tracks
@@ -108,15 +109,14 @@ def drive_row(
         runner, camera = load_model(params, model_str)  # one clear error before any drive
         variant = runner.variant
     wall, cpu = time.perf_counter(), cpu_seconds()
-    jobs = lap_jobs(params, model_str, tracks, laps)
-    if duration_s:
-        jobs = [(*job, duration_s) for job in jobs]
-    expert_jobs = [] if model_str is None else [(params, None, *job[2:]) for job in jobs]
-    results = mapper(jobs + expert_jobs)
-    drives, experts = results[: len(jobs)], results[len(jobs) :]
-    watched = []
+    jobs = [(*job, duration_s) for job in lap_jobs(params, model_str, tracks, laps)]
+    expert_jobs = watch_jobs = []
     if model_str is not None:
-        watched = [watch_lap(params, model_str, t.track, t.seed) for t in tracks]
+        expert_jobs = [(params, None, *job[2:]) for job in jobs]
+        watch_jobs = [(params, model_str, t.track, t.seed, 0, None, True) for t in tracks]
+    results = mapper(jobs + expert_jobs + watch_jobs)
+    n, m = len(jobs), len(jobs) + len(expert_jobs)
+    drives, experts, watched = results[:n], results[n:m], results[m:]
     wall, cpu = time.perf_counter() - wall, cpu_seconds() - cpu
     period_ms = 1e3 / params.sim.lidar.rate_hz
     ref = None if model_str is None else experts
