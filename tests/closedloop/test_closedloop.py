@@ -192,6 +192,10 @@ def test_drive_command_pipeline_outputs_and_report(cl_dir: Path, tmp_path: Path,
     assert rec["camera"] is True and rec["variant"] == "fused"
     agg = rec["aggregate"]
     assert agg["laps"] == 2 and agg["openloop_pairs"] > 10
+    starts = [d["start"] for d in rec["drives"]]
+    assert starts == [d["start"] for d in rec["expert_drives"]]  # the expert's laps: same starts
+    assert len({s["fraction"] for s in starts}) == 2  # two laps, two starts
+    assert rec["per_track"]["oval/301"]["laps"] == 2 and rec["cpu_s"] > 0
     assert agg["openloop_rmse_deg"] > 0 and 0 <= agg["deadline_miss_share"] <= 1
     assert json.loads((tmp_path / "metrics/drive/lidar.json").read_text())["camera"] is False
     for name in ("lidar", "fused", "expert"):
