@@ -2,7 +2,7 @@
 # cloning on the main pipeline's bags (`sequences`); round k drives round k-1's exported
 # model on `dagger.layouts` with the expert labelling every tick (beta-mixed), trains on the
 # aggregate (original + every recording so far), exports it and drives the closed-loop set
-# (`drive.starts`). The `dagger:` settings are in the main params.yaml; override them here.
+# (`drive.tracks`). The `dagger:` settings are in the main params.yaml; override them here.
 #
 #   dvc repro pipelines/dagger/dvc.yaml      # after the main pipeline's simulate stages
 #   steerfuse dagger --params pipelines/dagger/params.yaml

@@ -47,8 +47,8 @@ PROJECT = {
     "export": {"parity_tolerance_deg": 1e-3},
     "runtime": {"threads": 1},
     "drive": {
-        "starts": [{"track": "oval", "seed": 301}],
-        "max_duration_s": 1.0,
+        "tracks": [{"track": "oval", "seed": 301}],
+        "lap_time_limit_s": 1.0,
         "openloop_duration_s": 0.5,
     },
     "dagger": {

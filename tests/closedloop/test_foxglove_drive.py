@@ -41,7 +41,7 @@ def _of(messages, topic: str) -> list[dict]:
 def test_a_recorded_drive_is_the_drive_and_the_file_holds_it(
     cl_dir: Path, cl_params, tmp_path: Path
 ) -> None:
-    start = cl_params.drive.starts[0]
+    start = cl_params.drive.tracks[0]
     runner = SteeringRunner(cl_dir / "fused.onnx", threads=1)
     plain = drive(cl_params, start, runner, camera=True, duration_s=0.8)
     out = tmp_path / "d.mcap"
@@ -104,7 +104,7 @@ def test_drive_command_writes_every_start_one_after_another(cl_dir: Path, tmp_pa
         yaml.safe_dump(
             {
                 **PARAMS,
-                "drive": {**PARAMS["drive"], "starts": starts},
+                "drive": {**PARAMS["drive"], "tracks": starts},
                 "tracking": {"enabled": False},
             }
         )

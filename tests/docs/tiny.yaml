@@ -28,9 +28,9 @@ movie:
   clip_start_s: 0.2
   clip_duration_s: 0.5
 drive:
-  starts:
+  tracks:
     - {track: oval, seed: 201}
-  max_duration_s: 2.0
+  lap_time_limit_s: 2.0
   openloop_duration_s: 1.0
 robustness:
   rotation_axes: [roll]

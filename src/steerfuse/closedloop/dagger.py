@@ -5,7 +5,7 @@ Round 0 is behaviour cloning: the row `dagger.variant` trained on the original b
 entry with the expert labelling (closedloop/record.py, beta_k), then extracts the aggregate
 (original train bags + every round's recordings so far; the original test bags as test
 split), trains and exports the row on it and drives it over the closed-loop set
-(`drive.starts`). Each round lives in its own folder with its own parameter file (a profile
+(`drive.tracks`). Each round lives in its own folder with its own parameter file (a profile
 extending the pipeline's, with the round's paths), so each step is the ordinary
 `steerfuse` command: the process that records and extracts never trains.
 
@@ -142,13 +142,13 @@ def check_layouts(params: Params) -> None:
     from steerfuse.sim.track import track_names
 
     known = track_names()
-    held = {(s.track, s.seed) for s in params.drive.starts}
+    held = {(s.track, s.seed) for s in params.drive.drive_set}
     for s in params.dagger.layouts:
         if s.track not in known:
             raise SteerfuseError(f"dagger.layouts: unknown track {s.track!r}")
         if (s.track, s.seed) in held:
             raise SteerfuseError(
-                f"dagger.layouts: {s.track} seed {s.seed} is a closed-loop start (drive.starts); "
+                f"dagger.layouts: {s.track} seed {s.seed} is a closed-loop start (drive.tracks); "
                 "driving on it would train on the evaluation set"
             )
 

@@ -19,7 +19,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="a named layout, 'random', 'circuit' or a centreline .csv",
     )
     parser.add_argument(
-        "--list", action="store_true", help="print the built-in track names (for drive.starts)"
+        "--list", action="store_true", help="print the built-in track names (for drive.tracks)"
     )
     parser.add_argument(
         "--seed", type=int, default=0, metavar="N", help="layout seed (random, circuit)"

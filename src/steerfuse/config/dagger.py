@@ -4,7 +4,7 @@ Round k drives the model of round k-1 (round 0: behaviour cloning on the origina
 the training layouts while the expert labels every tick; with probability beta_k the expert
 itself drives (a segment of `segment_s`, or a tick with `mixing: tick`). The new bags join
 the aggregate (original + every round's recordings so far), a model is trained on it,
-exported and driven over the closed-loop set (`drive.starts`).
+exported and driven over the closed-loop set (`drive.tracks`).
 """
 
 from __future__ import annotations

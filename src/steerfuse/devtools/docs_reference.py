@@ -194,7 +194,7 @@ def _lookup(mapping: Any, key: str) -> Any:
 
 
 def _element_dataclass(tp: Any) -> type | None:
-    """The dataclass a tuple or dict field holds (sequences, drive.starts, train.rows)."""
+    """The dataclass a tuple or dict field holds (sequences, drive.tracks, train.rows)."""
     args = typing.get_args(tp)
     for arg in args:
         if dataclasses.is_dataclass(arg):

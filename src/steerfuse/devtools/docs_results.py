@@ -40,7 +40,7 @@ PAGES: tuple[ResultsPage, ...] = (
         "Closed loop",
         "reports/closed-loop",
         "dvc repro pipelines/closed-loop/dvc.yaml",
-        "each exported row driving the simulated car over `drive.starts`: completion, "
+        "each exported row driving the simulated car over `drive.tracks`: completion, "
         "progress, collisions, cross-track error, beside the expert and the open-loop RMSE.",
     ),
     ResultsPage(
