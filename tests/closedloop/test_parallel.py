@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-import dataclasses
 import os
 import sys
 from pathlib import Path
 
 import pytest
 
-from steerfuse.closedloop.parallel import DriveJob, resolve_workers, run_drive_job, run_parallel
+from steerfuse.closedloop.laps import SERIES, lap_jobs, pool_mapper, pooled, run_laps
+from steerfuse.closedloop.parallel import resolve_workers, run_parallel
 from steerfuse.config import load_params
 from steerfuse.config.drive import DriveParams, DriveStart
 from steerfuse.config.loader import from_mapping
@@ -57,15 +57,17 @@ def test_real_drives_are_identical_serial_and_parallel(cl_dir: Path) -> None:
     params = load_params(cl_dir / "params.yaml")
     model = str(cl_dir / "fused.onnx")
     jobs = [
-        DriveJob(params, DriveStart("oval", seed), model, camera=True, duration_s=0.4)
-        for seed in (301, 302)
+        (*job, 0.4)  # a timed drive of 0.4 s from each lap's start
+        for job in lap_jobs(params, model, (DriveStart("oval", 301), DriveStart("oval", 302)), 1)
     ]
-    serial = [run_drive_job(job) for job in jobs]
-    par = run_parallel(jobs, workers=2)
+    serial = run_laps([(pooled(params), *job[1:]) for job in jobs])
+    par = pool_mapper(2)(jobs)
+    timing = {"compute_ms_p50", "deadline_miss_share"}  # measured, not results
     for a, b in zip(serial, par, strict=True):
-        assert len(a.compute_ms) > 5  # the model answered pairs with events
-        a.compute_ms = b.compute_ms = []  # measured times, not results
-        assert dataclasses.asdict(a).keys() == dataclasses.asdict(b).keys()
-        for key in ("x", "y", "steering_deg", "speed", "progress_m", "end", "stops"):
-            assert getattr(a, key) == getattr(b, key), key
-    assert serial[0].x != serial[1].x
+        assert len(a[SERIES]["compute_ms"]) > 5  # the model answered pairs with events
+        for rec in (a, b):
+            rec[SERIES].pop("compute_ms")
+            for key in timing:
+                rec.pop(key, None)
+        assert a == b
+    assert serial[0]["path"] != serial[1]["path"]

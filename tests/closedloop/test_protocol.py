@@ -208,7 +208,7 @@ def test_drive_lap_is_a_picklable_job_that_gives_the_same_lap_anywhere(
     cl_dir: Path, cl_params
 ) -> None:
     jobs = lap_jobs(cl_params, str(cl_dir / "lidar.onnx"), (OVAL,), 2)
-    assert [j[2:] for j in jobs] == [("oval", 301, 0), ("oval", 301, 1)]
+    assert [j[2:] for j in jobs] == [(OVAL, 301, 0), (OVAL, 301, 1)]
     here = drive_lap(*jobs[1])
     with ProcessPoolExecutor(1) as pool:
         there = pool.submit(drive_lap, *pickle.loads(pickle.dumps(jobs[1]))).result()

@@ -186,16 +186,19 @@ def pool_mapper(workers: int) -> Callable[[list[tuple]], list[dict]]:
     def run(jobs: list[tuple]) -> list[dict]:
         if resolve_workers(workers, len(jobs)) <= 1:
             return run_laps(jobs)
-        jobs = [(in_process_camera(as_params(job[0])), *job[1:]) for job in jobs]
+        jobs = [(pooled(as_params(job[0])), *job[1:]) for job in jobs]
         return run_parallel(jobs, workers, fn=drive_lap_job)
 
     return run
 
 
-def in_process_camera(params: Params) -> Params:
-    """`params` with every camera band rendered in the drive's own process."""
+def pooled(params: Params) -> Params:
+    """`params` for a drive in a pool worker: every camera band rendered in the drive's own
+    process and the model on one onnxruntime thread (the pool's processes use the cores)."""
     renderer = dataclasses.replace(params.sim.renderer, worker_bands=())
-    return dataclasses.replace(params, sim=dataclasses.replace(params.sim, renderer=renderer))
+    runtime = dataclasses.replace(params.runtime, threads=1, head_threads=1)
+    sim = dataclasses.replace(params.sim, renderer=renderer)
+    return dataclasses.replace(params, sim=sim, runtime=runtime)
 
 
 def track_walls(params: Params, track: DriveStart) -> tuple[np.ndarray, np.ndarray]:

@@ -1,10 +1,9 @@
 """Drives in parallel: one process per drive, the same results as one after the other.
 
 A drive is single-threaded work (the simulator, the model at batch 1), so a row's drives
-spread over the cores as whole processes. Each job is a picklable description
-(`DriveJob`: parameters, start, model path, options); `run_drive_job`, a top-level
-function, builds everything inside the worker: the onnxruntime session (one intra-op
-thread), the simulator. Workers start with the 'spawn' context (nothing inherited: no
+spread over the cores as whole processes. Each job is a picklable description (a lap
+job of `closedloop.laps`: parameters, model path, track, seed, lap); a top-level function
+builds everything inside the worker: the onnxruntime session, the simulator. Workers start with the 'spawn' context (nothing inherited: no
 OpenCV pool, no torch, no session of the parent) and every native thread pool at one
 thread, so a drive computes the same thing as in a serial run (`workers: 1` runs the jobs
 in this process, in order). With `drive.latency: fixed` the logs are identical.
@@ -16,13 +15,7 @@ import concurrent.futures as cf
 import multiprocessing as mp
 import os
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
-from typing import TYPE_CHECKING, TypeVar
-
-if TYPE_CHECKING:  # the workers import these themselves, after their thread settings
-    from steerfuse.closedloop.loop import DriveLog
-    from steerfuse.config import Params
-    from steerfuse.config.drive import DriveStart
+from typing import TypeVar
 
 J = TypeVar("J")
 R = TypeVar("R")
@@ -36,19 +29,6 @@ THREAD_ENV = (
 )
 
 
-@dataclass(frozen=True)
-class DriveJob:
-    """One `closedloop.loop.drive` call, picklable: the model by its path."""
-
-    params: Params  # frozen dataclasses: picklable
-    start: DriveStart
-    model: str | None  # exported .onnx (None: the expert drives)
-    camera: bool
-    duration_s: float | None = None
-    laps: int | None = None
-    watch: bool = False
-
-
 def single_threaded() -> None:
     """Every native pool of this process at one thread (set before numpy/cv2 load theirs)."""
     for name in THREAD_ENV:
@@ -56,27 +36,6 @@ def single_threaded() -> None:
     import cv2
 
     cv2.setNumThreads(1)
-
-
-def run_drive_job(job: DriveJob) -> DriveLog:
-    """The worker side: make the runner (1 thread) and drive; returns the DriveLog."""
-    from steerfuse.closedloop.loop import drive
-    from steerfuse.runtime.runner import SteeringRunner
-    from steerfuse.runtime.session import SessionConfig
-
-    runner = None
-    if job.model is not None:
-        session = SessionConfig.from_params(job.params.runtime, threads=1, head_threads=1)
-        runner = SteeringRunner(job.model, session=session)
-    return drive(
-        job.params,
-        job.start,
-        runner,
-        camera=job.camera,
-        duration_s=job.duration_s,
-        laps=job.laps,
-        watch=job.watch,
-    )
 
 
 def resolve_workers(workers: int, jobs: int) -> int:
@@ -87,9 +46,7 @@ def resolve_workers(workers: int, jobs: int) -> int:
     return max(1, min(n, jobs))
 
 
-def run_parallel(
-    jobs: Sequence[J], workers: int = 0, fn: Callable[[J], R] = run_drive_job
-) -> list[R]:
+def run_parallel(jobs: Sequence[J], workers: int, fn: Callable[[J], R]) -> list[R]:
     """`fn(job)` for every job, in `workers` processes (0 = all cores; 1 = here, in order);
     results in the order of `jobs`. `fn` must be a top-level (picklable) function; the
     first worker error is raised here, the other jobs cancelled."""
