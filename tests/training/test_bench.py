@@ -18,6 +18,10 @@ def test_bench_train_json(mini, tmp_path, capsys) -> None:
     assert [r["variant"] for r in res["rows"]] == ["lidar", "ours"]
     for r in res["rows"]:
         assert 0 < r["step_s_min"] <= r["step_s_median"] and r["eval_ms_per_pair"] > 0
+        # both layouts timed, interleaved; the row's figure is the layout it trains in
+        assert set(r["layouts"]) == {"contiguous", "channels_last"}
+        assert r["step_s_min"] == r["layouts"]["channels_last"]["step_s_min"]
+        assert all(0 < t["step_s_min"] <= t["step_s_median"] for t in r["layouts"].values())
         p = r["projection"]
         assert p["steps_per_epoch"] == 24 // 8  # max_train_pairs / batch
         assert (
