@@ -56,13 +56,15 @@ def test_training_twice_gives_the_same_weights_bit_for_bit(mini, tmp_path) -> No
 def test_ulp_nudge_is_numpys_nextafter_on_every_parameter() -> None:
     torch.manual_seed(0)
     layer = nn.Sequential(nn.Conv2d(3, 4, 3), nn.BatchNorm2d(4))
-    layer[0].weight.data[0, 0, 0, 0] = 0.0  # 0 moves to the smallest subnormal
     before = [p.detach().clone().numpy() for p in layer.parameters()]
     assert nudge_parameters(layer, 2) == len(before)
     for old, new in zip(before, layer.parameters(), strict=True):
         up = np.full_like(old, np.inf)
         np.testing.assert_array_equal(new.detach().numpy(), np.nextafter(np.nextafter(old, up), up))
-        assert (new.detach().numpy() != old).all()
+        # every weight moved (BatchNorm's zero bias too, unless an earlier test of this
+        # process turned subnormal flushing on: then 0's neighbour is 0, as in training)
+        moved = new.detach().numpy() != old
+        assert moved[old != 0].all()
     assert nudge_parameters(layer, 0) == 0
 
 

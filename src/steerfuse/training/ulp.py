@@ -15,7 +15,10 @@ from torch import nn
 @torch.no_grad()
 def nudge_parameters(module: nn.Module, ulps: int) -> int:
     """Move every floating-point parameter of `module` `ulps` representable floats towards
-    +inf, in place (`np.nextafter` applied `ulps` times); returns how many tensors moved."""
+    +inf, in place (`np.nextafter` applied `ulps` times); returns how many tensors moved.
+
+    With `train.compute.flush_denormal` on (the default) a zero's neighbour, a subnormal,
+    reads as zero: zero-initialised biases stay zero, as they would on any CPU."""
     moved = 0
     if ulps <= 0:
         return moved
