@@ -35,15 +35,14 @@ nav:
       - Export and the car: guides/car.md
       - Studies: guides/studies.md
       - Design: guides/design.md
-      # Pages other branches add; uncomment each as it lands:
-      # - Tracks: guides/tracks.md
-      # - Simulator: guides/simulator.md
-      # - Closed loop: guides/closed-loop.md
-      # - The ROS node: guides/node.md
-      # - Foxglove: guides/foxglove.md
-      # - Experiment tracking: guides/tracking.md
-      # - Training: guides/training.md
-      # - DAgger: guides/dagger.md
+      - Tracks: guides/tracks.md
+      - Simulator: guides/simulator.md
+      - Closed loop: guides/closed-loop.md
+      - The ROS node: guides/node.md
+      - Foxglove: guides/foxglove.md
+      - Experiment tracking: guides/tracking.md
+      - Training: guides/training.md
+      - DAgger: guides/dagger.md
   - Reference:
       - reference/index.md
       - Commands: reference/cli.md
