@@ -299,6 +299,7 @@ node:
   deadline_s: 0.025                 # scan arrival -> command publication (40 Hz scan period)
   window_timeout_s: 0.05            # a pair closes when an event past its end arrives, or after this
   latest_only: true                 # behind (inference slower than scans): newest pair only
+  shed_backlog: true                # ...and feed only the last two queued scans (rest counted, undecoded)
   poll_hz: 200.0                    # watchdog / window-timeout checks per second
   switch_interval_s: 0.001          # Python thread switch interval: callbacks, watchdog wait <= this
   diagnostics_topic: /steerfuse/diagnostics  # diagnostic_msgs/DiagnosticArray

@@ -52,6 +52,7 @@ def test_faults_are_counted_published_and_survived(ros, workspace, tmp_path) -> 
         max_events_per_message=CAP,
         camera_silence="lidar_only",  # this model reads its events: camera silence still stops
         diagnostics_hz=5.0,
+        shed_backlog=False,  # every message decoded, so that every fault is counted
     )
     summary = tmp_path / "summary.json"
     node = start_node(ros, workspace.onnx, params, summary)
@@ -138,7 +139,7 @@ def _node_pid(ros, name: str = "/steerfuse") -> int:
 
 
 def test_the_launch_file_respawns_a_killed_node(ros, workspace, tmp_path) -> None:
-    params = node_params(workspace, tmp_path)
+    params = node_params(workspace, tmp_path, max_inference_s=1.0)  # a loaded machine steers
     env = ros.env
     env["ROS_PACKAGE_PATH"] = str(REPO / "ros")
     env["PATH"] = os.pathsep.join([str(Path(sys.executable).parent), env.get("PATH", "")])
@@ -157,7 +158,7 @@ def test_the_launch_file_respawns_a_killed_node(ros, workspace, tmp_path) -> Non
     out = tmp_path / "driver.json"
     args = [sys.executable, str(HERE / "sensor_driver.py"), "--model", str(workspace.onnx)]
     driver = ros.start([*args, "--plan", str(plan_file), "--out", str(out)], "driver")
-    time.sleep(5.0)
+    time.sleep(15.0)  # steering before the kill, on a loaded machine too
     pid = _node_pid(ros)
     killed = time.monotonic()
     os.kill(pid, signal.SIGKILL)

@@ -35,6 +35,9 @@ class NodeParams:
     window_timeout_s: float = 0.05
     # behind (inference slower than the scans): answer only the newest closed pair
     latest_only: bool = True
+    # with latest_only, behind by more than a pair: feed only the last two scans of what is
+    # queued (and what came with and after the first); the rest is counted as shed, undecoded
+    shed_backlog: bool = True
     poll_hz: float = 200.0  # watchdog and window-timeout checks per second
     # Python's thread switch interval in the node: a callback or the watchdog waits at most
     # this long for the worker to hand over the interpreter (Python's default is 5 ms)

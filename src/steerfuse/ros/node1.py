@@ -252,7 +252,7 @@ class Ros1Node:
             except queue.Empty:
                 pass
             self.inbox_max = max(self.inbox_max, len(batch))
-            if self.params.latest_only:
+            if self.params.latest_only and self.params.shed_backlog:
                 batch = self._shed(batch)
             with self._lock:
                 if self._fatal is not None or self.core is None:
