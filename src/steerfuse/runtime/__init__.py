@@ -12,7 +12,9 @@ Never imports torch, Lightning, MLflow or onnx (a test enforces it). Public API:
 - `steerfuse.runtime.stream.SteeringCore`: the transport-free core (scans and event packets in,
   message by message with explicit times; steering or stop commands out; watchdog, latency)
   that `steerfuse run`, `steerfuse node` (ROS 1) and a closed-loop simulator share;
-  `steerfuse.runtime.live.LiveDecoder`: raw live message bytes -> its inputs, sensor checks.
+  `steerfuse.runtime.live.LiveDecoder`: raw live message bytes -> its inputs, sensor checks;
+  `steerfuse.runtime.watchdog.Watchdog`: when the car must be stopped (sensor silence, slow or
+  non-finite inference, no command), asked from a thread of its own, not the inference's.
 - `steerfuse.runtime.replay.replay_bag(runner, bag, params)`: a recording through the runner
   (`steerfuse run`; imported on demand, it pulls in the bag reader).
 - `steerfuse.runtime.bench.benchmark(runner, ...)`: `steerfuse bench runtime`;
