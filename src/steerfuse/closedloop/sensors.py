@@ -7,6 +7,7 @@ import numpy as np
 from steerfuse.config import Params
 from steerfuse.errors import SteerfuseError
 from steerfuse.preprocess.geometry import camera_matrix, lidar_to_optical
+from steerfuse.runtime.live import model_reads_events
 from steerfuse.runtime.replay import model_sensor_facts
 from steerfuse.runtime.runner import SteeringRunner
 from steerfuse.sim.lidar import Lidar
@@ -62,11 +63,6 @@ def check_model_fits(runner: SteeringRunner, params: Params) -> None:
 
 
 def uses_events(runner: SteeringRunner, seed: int = 0) -> bool:
-    """Whether the network's output depends on its events input (a LiDAR-only row does not),
-    tried on two random inputs: if not, the drive can leave the camera out, exactly."""
-    rng = np.random.default_rng(seed)
-    pre = runner.preprocessing
-    depth = rng.standard_normal((1, *pre.depth_shape)).astype(np.float32)
-    a = runner.infer(depth, np.zeros((1, *pre.events_shape), np.float32))
-    b = runner.infer(depth, rng.standard_normal((1, *pre.events_shape)).astype(np.float32) * 3)
-    return not np.array_equal(a, b)
+    """Whether the network's output depends on its events input (a LiDAR-only row does not):
+    if not, the drive can leave the camera out, exactly (`runtime.live.model_reads_events`)."""
+    return model_reads_events(runner, seed)
