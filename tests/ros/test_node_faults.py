@@ -88,9 +88,12 @@ def test_faults_are_counted_published_and_survived(ros, workspace, tmp_path) -> 
             sent[phases[pub[2]].get("fault")] += 1
     wrong = wrong_sent(wrong_pub)
     assert s["fault_wrong_type_scan"] == wrong > 20
+    # every faulty scan is counted when decoded, unless the worker, behind, shed it first
     assert (
         s["fault_nonfinite_range_scans"]
-        >= sum(sent[k] for k in ("some NaN ranges", "inf ranges", "all-NaN scans")) - 2
+        >= sum(sent[k] for k in ("some NaN ranges", "inf ranges", "all-NaN scans"))
+        - 2
+        - s["scans_shed"]
     )
     assert s["fault_nan_scans_dropped"] == sent["all-NaN scans"]
     assert s["fault_stamps_backwards"] == sent["stamps backwards"]

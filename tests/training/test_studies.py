@@ -103,9 +103,11 @@ def test_latent_report_beside_the_paper(latent) -> None:
     r16 = json.loads((root / "metrics" / "r16.json").read_text())
     diff = metrics["test"]["rmse"] - r16["test"]["rmse"]
     cell = rows[0].rsplit("|", 2)[1].strip()
-    assert abs(float(cell.split()[0]) - diff) < 2e-3  # the CSV's predictions, rounded
+    # the CSV's predictions, rounded, and float32's own precision where a tiny run diverged
+    tol = 2e-3 + 8 * np.finfo(np.float32).eps * abs(diff)
+    assert abs(float(cell.split()[0]) - diff) < tol
     low, high = (float(v) for v in cell.split("[")[1].split("]")[0].split(","))
-    assert low - 2e-3 <= diff <= high + 2e-3
+    assert low - tol <= diff <= high + tol
     assert "paired bootstrap 95% interval (2000 resamples" in md
     assert "than r16: r2" in md or "from r16: r2" in md
     csv_text = (root / "reports" / "ablation-latent.csv").read_text().splitlines()
