@@ -71,6 +71,11 @@ FAULTS = (
 )
 
 
+# rospy reads a message into this buffer: a burst of millions of events (13 bytes each) must
+# fit, or reading it stalls the topic (rospy's default is 64 KiB)
+EVENTS_BUFF_BYTES = 1 << 26
+
+
 def private_params(rospy: Any, base: NodeParams) -> NodeParams:
     """`base` with every field the ROS private namespace (`~name`) sets, validated."""
     values = {
@@ -160,7 +165,13 @@ class Ros1Node:
         self._diag = rospy.Publisher(p.diagnostics_topic, DiagnosticArray, queue_size=2)
         self._subs = [
             rospy.Subscriber(p.scan_topic, rospy.AnyMsg, self._on_scan, queue_size=10),
-            rospy.Subscriber(p.events_topic, rospy.AnyMsg, self._on_events, queue_size=20),
+            rospy.Subscriber(
+                p.events_topic,
+                rospy.AnyMsg,
+                self._on_events,
+                queue_size=20,
+                buff_size=EVENTS_BUFF_BYTES,
+            ),
         ]
         if p.speed_topic:
             self._subs.append(rospy.Subscriber(p.speed_topic, Float64, self._on_speed))
