@@ -13,6 +13,7 @@ stages:
         - src/steerfuse/atomic.py
         - src/steerfuse/bags
         - src/steerfuse/commands/__init__.py
+        - src/steerfuse/commands/_common.py
         - src/steerfuse/commands/simulate.py
         - src/steerfuse/config
         - src/steerfuse/errors.py

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from steerfuse.closedloop.loop import DriveLog, drive
+from steerfuse.closedloop.loop import DriveLog, drive, start_simulator
 from steerfuse.closedloop.metrics import drive_metrics
 from steerfuse.closedloop.parallel import resolve_workers, run_parallel
 from steerfuse.closedloop.sensors import check_model_fits, uses_events
@@ -27,7 +27,6 @@ from steerfuse.config.loader import from_mapping
 from steerfuse.errors import SteerfuseError
 from steerfuse.runtime.runner import SteeringRunner
 from steerfuse.runtime.session import SessionConfig
-from steerfuse.sim.simulator import Simulator
 
 PATH_EVERY = 10  # controller ticks between the points of a lap's stored path (0.2 s at 50 Hz)
 
@@ -203,12 +202,5 @@ def pooled(params: Params) -> Params:
 
 def track_walls(params: Params, track: DriveStart) -> tuple[np.ndarray, np.ndarray]:
     """(a, b) wall segments of (track, seed), as the drives see them (for the plots)."""
-    with Simulator(
-        params,
-        seed=track.seed,
-        track=track.track,
-        camera=False,
-        track_scale=track.track_scale,
-        reverse=track.reverse,
-    ) as sim:
+    with start_simulator(params, track, camera=False) as sim:
         return sim.track.walls.a.copy(), sim.track.walls.b.copy()

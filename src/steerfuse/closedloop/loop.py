@@ -79,6 +79,18 @@ def moved_camera(nominal: Extrinsics, err: CalibrationError) -> Extrinsics:
     return Extrinsics(tuple(float(v) for v in xyz), tuple(float(v) for v in rpy))
 
 
+def start_simulator(params: Params, start: DriveStart, *, camera: bool) -> Simulator:
+    """The simulator of a start: its track (scale and direction too) and seed."""
+    return Simulator(
+        params,
+        seed=start.seed,
+        track=start.track,
+        camera=camera,
+        track_scale=start.track_scale,
+        reverse=start.reverse,
+    )
+
+
 def drive_params(params: Params) -> Params:
     """The parameters a drive simulates with: the camera renders every `drive.render_px`,
     and sits `drive.calibration_error` away from the nominal calibration (the model's own
@@ -123,14 +135,7 @@ def drive(
     limit_s = cfg.lap_time_limit_s * max(laps, 1) if duration_s is None else duration_s
     latency = None if cfg.latency == "measured" else cfg.latency_s
     sim_params = drive_params(params)
-    with Simulator(
-        sim_params,
-        seed=start.seed,
-        track=start.track,
-        camera=camera,
-        track_scale=start.track_scale,
-        reverse=start.reverse,
-    ) as sim:
+    with start_simulator(sim_params, start, camera=camera) as sim:
         route = sim.route
         if lap is not None:
             sim.start_s = lap.fraction * route.length

@@ -138,3 +138,16 @@ def add_trained_row_arguments(parser: argparse.ArgumentParser, help_variant: str
 def trained_row_name(args: argparse.Namespace, params) -> str:
     """The model folder `--variant`/`--seed` name (see `trained_name` without `--seed`)."""
     return trained_name(params, args.variant, args.seed, args.root)
+
+
+def add_track_options(parser: argparse.ArgumentParser, what: str) -> None:
+    """`--track-scale` and `--reverse` for a track given with `--track` (`what`: whose)."""
+    parser.add_argument(
+        "--track-scale", type=float, metavar="X", help="a .csv track's coordinates and widths x X"
+    )
+    parser.add_argument(
+        "--reverse",
+        action="store_true",
+        default=None,
+        help=f"drive {what} against its direction (default: the seed's; a .csv: its own)",
+    )

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import argparse
 
-from steerfuse.commands._common import add_params_argument, add_root_argument
+from steerfuse.commands._common import add_params_argument, add_root_argument, add_track_options
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -21,15 +21,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="one start on this track instead of drive.tracks: a named layout, 'random', "
         "'circuit' or a centreline .csv",
     )
-    parser.add_argument(
-        "--track-scale", type=float, metavar="X", help="a .csv track's coordinates and widths x X"
-    )
-    parser.add_argument(
-        "--reverse",
-        action="store_true",
-        default=None,
-        help="drive that track against its direction (default: the seed's; a .csv: its own)",
-    )
+    add_track_options(parser, "that track")
     parser.add_argument("--seed", type=int, help="the seed of that start (default 0)")
     length = parser.add_mutually_exclusive_group()
     length.add_argument("--laps", type=int, metavar="N", help="laps per track (default drive.laps)")

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from steerfuse.commands._common import add_track_options
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
@@ -18,15 +20,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="NAME",
         help="a named layout, 'random', 'circuit' or a centreline .csv (default: random)",
     )
-    parser.add_argument(
-        "--track-scale", type=float, metavar="X", help="a .csv track's coordinates and widths x X"
-    )
-    parser.add_argument(
-        "--reverse",
-        action="store_true",
-        default=None,
-        help="drive the track against its direction (default: the seed's; a .csv: its own)",
-    )
+    add_track_options(parser, "the track")
     parser.add_argument(
         "--sequence",
         metavar="NAME",
