@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
-from mcap.reader import make_reader
+from mcap_reading import read_mcap as _read
 from tiny_model import PARAMS
 
 from steerfuse.cli import main
@@ -16,22 +15,6 @@ from steerfuse.closedloop.loop import drive
 from steerfuse.closedloop.recording import DriveRecorder
 from steerfuse.runtime.foxglove import foxglove_file
 from steerfuse.runtime.runner import SteeringRunner
-
-
-def _read(path: Path):
-    with open(path, "rb") as fh:
-        reader = make_reader(fh)
-        summary = reader.get_summary()
-        topics = {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()}
-        counts = {
-            summary.channels[k].topic: v
-            for k, v in summary.statistics.channel_message_counts.items()
-        }
-        messages = [
-            (ch.topic, m.log_time, json.loads(m.data))
-            for _, ch, m in reader.iter_messages(log_time_order=False)
-        ]
-    return topics, counts, messages
 
 
 def _of(messages, topic: str) -> list[dict]:

@@ -15,7 +15,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from mcap.reader import make_reader
 
 from steerfuse.bags.reader import open_bag
 from steerfuse.cli import main
@@ -30,6 +29,7 @@ CLOSEDLOOP = Path(__file__).resolve().parents[1] / "closedloop"
 if str(CLOSEDLOOP) not in sys.path:
     sys.path.insert(0, str(CLOSEDLOOP))
 
+from mcap_reading import read_mcap as _read  # noqa: E402
 from tiny_model import PARAMS, write_model  # noqa: E402
 
 REPLAY_TOPICS = {
@@ -49,23 +49,6 @@ def sim_bag(tmp_path_factory) -> Path:
     args = ["simulate", "--out", str(root / "s.bag"), "--duration", "4", "--track", "oval"]
     assert main([*args, "--seed", "5", "--params", str(root / "params.yaml")]) == 0
     return root
-
-
-def _read(path: Path):
-    with open(path, "rb") as fh:
-        reader = make_reader(fh)
-        summary = reader.get_summary()
-        topics = {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()}
-        counts = {
-            summary.channels[k].topic: v
-            for k, v in summary.statistics.channel_message_counts.items()
-        }
-        # the file's own order (no sorting by the reader)
-        messages = [
-            (ch.topic, m.log_time, json.loads(m.data))
-            for _, ch, m in reader.iter_messages(log_time_order=False)
-        ]
-    return topics, counts, messages
 
 
 class Recording(SteeringRunner):
